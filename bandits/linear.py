@@ -1,0 +1,218 @@
+"""Contextual bandits over discretised weights with a linear payoff per arm (disjoint models).
+
+Both keep, per arm ``w``, the ridge statistics of the contexts it was played in:
+
+    A_w = l2_lambda * I + sum x x^T,   b_w = sum reward * x,   theta_w = A_w^-1 b_w,
+
+and maintain ``A_w^-1`` directly by the Sherman-Morrison formula, O(d^2) per update:
+
+    A^-1 <- A^-1 - (A^-1 x)(A^-1 x)^T / (1 + x^T A^-1 x).
+
+* ``linucb``: LinUCB with disjoint linear models (Li, Chu, Langford & Schapire 2010, Alg. 1;
+  Eq. 13 and 14 of the paper): play the arm maximising
+  ``p_w = theta_w . x + alpha * sqrt(x^T A_w^-1 x)``. Same definition as MABWiser's
+  ``LearningPolicy.LinUCB(alpha, l2_lambda)`` (which re-inverts A with ``np.linalg.inv``).
+* ``lints``: linear Thompson sampling (Agrawal & Goyal 2013, "Thompson sampling for contextual
+  bandits with linear payoffs", Alg. 1, one model per arm): draw
+  ``theta~_w ~ N(theta_w, v^2 A_w^-1)`` with ``v = R * sqrt(24 / epsilon * d * ln(1 / delta))``
+  for every arm, play the arm maximising ``theta~_w . x``. Draws are ``theta_w + v * L_w z``
+  with ``L_w`` the Cholesky factor of ``A_w^-1`` (recomputed for the updated arm only) and
+  ``z`` standard normal, so they do not depend on the BLAS build's SVD.
+
+Contexts are vectors of ``context_dim`` finite numbers (the paper: d = 100, x in [0, 5]^100).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from bandits._core import argmax_tied, check_int, check_real
+from bandits.arms import ArmsBandit
+
+
+class LinearBandit(ArmsBandit):
+    """Per-arm ridge statistics shared by LinUCB and LinTS."""
+
+    takes_context = True
+
+    def __init__(
+        self,
+        *,
+        seed: int,
+        context_dim: int,
+        l2_lambda: float,
+        n_skills: int | None,
+        arms: Any,
+        ties: str,
+    ) -> None:
+        super().__init__(seed=seed, n_skills=n_skills, arms=arms, ties=ties)
+        self.context_dim = check_int("context_dim", context_dim, low=1)
+        self.l2_lambda = check_real("l2_lambda", l2_lambda, low=0.0, low_open=True)
+        d = self.context_dim
+        self.A_inv = np.tile(np.eye(d) / self.l2_lambda, (self.n_arms, 1, 1))
+        self.b = np.zeros((self.n_arms, d))
+        self.theta = np.zeros((self.n_arms, d))
+        self.params.update(context_dim=d, l2_lambda=self.l2_lambda, ties=self.ties)
+
+    def estimates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per arm: the estimated payoff ``theta_w . x`` and the width ``sqrt(x^T A_w^-1 x)``."""
+        quad = (self.A_inv @ x) @ x
+        return self.theta @ x, np.sqrt(np.maximum(quad, 0.0))
+
+    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
+        assert x is not None
+        a_inv = self.A_inv[choice]
+        u = a_inv @ x
+        a_inv -= np.outer(u, u) / (1.0 + x @ u)
+        self.b[choice] += reward * x
+        self.theta[choice] = a_inv @ self.b[choice]
+        self.counts[choice] += 1
+
+    def _state(self) -> dict[str, Any]:
+        return {
+            "counts": self.counts.tolist(),
+            "A_inv": self.A_inv.tolist(),
+            "b": self.b.tolist(),
+            "theta": self.theta.tolist(),
+        }
+
+    def _load(self, state: dict[str, Any]) -> None:
+        self.counts = np.array(state["counts"], dtype=np.int64)
+        self.A_inv = np.array(state["A_inv"], dtype=float)
+        self.b = np.array(state["b"], dtype=float)
+        self.theta = np.array(state["theta"], dtype=float)
+
+    def best_weight(self, context: Any = None) -> np.ndarray:
+        """The greedy arm for ``context``: the highest ``theta_w . x`` (ties: lower index)."""
+        x = self._check_context(context)
+        assert x is not None
+        return self.arms[int(np.argmax(self.theta @ x))].copy()
+
+
+class LinUCB(LinearBandit):
+    """LinUCB (Eq. 13, 14). Parameters: ``alpha >= 0`` (default 1.0), ``context_dim`` (default
+    100), ``l2_lambda > 0`` (default 1.0), ``n_skills``, ``arms``, ``ties``."""
+
+    name = "linucb"
+
+    def __init__(
+        self,
+        *,
+        seed: int,
+        alpha: float = 1.0,
+        context_dim: int = 100,
+        l2_lambda: float = 1.0,
+        n_skills: int | None = None,
+        arms: Any = None,
+        ties: str = "random",
+    ) -> None:
+        super().__init__(
+            seed=seed,
+            context_dim=context_dim,
+            l2_lambda=l2_lambda,
+            n_skills=n_skills,
+            arms=arms,
+            ties=ties,
+        )
+        self.alpha = check_real("alpha", alpha, low=0.0)
+        self.params["alpha"] = self.alpha
+
+    def scores(self, x: np.ndarray) -> np.ndarray:
+        """Eq. 14 per arm for a (validated) context ``x``."""
+        mean, width = self.estimates(x)
+        return mean + self.alpha * width
+
+    def _choose(self, x: np.ndarray | None) -> int:
+        assert x is not None
+        return argmax_tied(self.scores(x), self._rng, self.ties)
+
+    def info(self, context: Any = None) -> dict[str, np.ndarray]:
+        """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``bonus``
+        (alpha * sqrt(x^T A_w^-1 x)) and ``scores`` (their sum, Eq. 14)."""
+        x = self._check_context(context)
+        assert x is not None
+        mean, width = self.estimates(x)
+        bonus = self.alpha * width
+        return {
+            "arms": self.arms.copy(),
+            "counts": self.counts.copy(),
+            "means": mean,
+            "bonus": bonus,
+            "scores": mean + bonus,
+        }
+
+
+class LinTS(LinearBandit):
+    """Linear Thompson sampling. Parameters: ``R >= 0`` (default 0.01, the paper's best),
+    ``delta`` in (0, 1) (default 0.5), ``epsilon`` in (0, 1] (default 0.5), ``context_dim``
+    (default 100), ``l2_lambda > 0`` (default 1.0: A&G's B = I), ``n_skills``, ``arms``,
+    ``ties``."""
+
+    name = "lints"
+
+    def __init__(
+        self,
+        *,
+        seed: int,
+        R: float = 0.01,
+        delta: float = 0.5,
+        epsilon: float = 0.5,
+        context_dim: int = 100,
+        l2_lambda: float = 1.0,
+        n_skills: int | None = None,
+        arms: Any = None,
+        ties: str = "random",
+    ) -> None:
+        super().__init__(
+            seed=seed,
+            context_dim=context_dim,
+            l2_lambda=l2_lambda,
+            n_skills=n_skills,
+            arms=arms,
+            ties=ties,
+        )
+        self.R = check_real("R", R, low=0.0)
+        self.delta = check_real("delta", delta, low=0.0, high=1.0, low_open=True, high_open=True)
+        self.epsilon = check_real("epsilon", epsilon, low=0.0, high=1.0, low_open=True)
+        self.v = self.R * math.sqrt(
+            24.0 / self.epsilon * self.context_dim * math.log(1 / self.delta)
+        )
+        self.params.update(R=self.R, delta=self.delta, epsilon=self.epsilon)
+        self._chol = np.linalg.cholesky(self.A_inv)
+        self.last_scores = np.full(self.n_arms, np.nan)
+
+    def _choose(self, x: np.ndarray | None) -> int:
+        assert x is not None
+        z = self._rng.standard_normal((self.n_arms, self.context_dim))
+        draws = self.theta + self.v * (self._chol @ z[:, :, None])[:, :, 0]
+        self.last_scores = draws @ x
+        return argmax_tied(self.last_scores, self._rng, self.ties)
+
+    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
+        super()._learn(choice, reward, x)
+        self._chol[choice] = np.linalg.cholesky(self.A_inv[choice])
+
+    def _load(self, state: dict[str, Any]) -> None:
+        super()._load(state)
+        self._chol = np.linalg.cholesky(self.A_inv)
+        self.last_scores = np.full(self.n_arms, np.nan)
+
+    def info(self, context: Any = None) -> dict[str, np.ndarray]:
+        """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``std`` (the
+        standard deviation v * sqrt(x^T A_w^-1 x) of a drawn score ``theta~_w . x``) and
+        ``last_scores`` (the scores drawn by the last select(), for its own context; NaN
+        before the first and after load_state_dict). Draws nothing: introspection leaves the
+        random stream alone."""
+        x = self._check_context(context)
+        assert x is not None
+        mean, width = self.estimates(x)
+        return {
+            "arms": self.arms.copy(),
+            "counts": self.counts.copy(),
+            "means": mean,
+            "std": self.v * width,
+            "last_scores": self.last_scores.copy(),
+        }
