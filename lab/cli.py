@@ -16,13 +16,16 @@ import itertools
 import os
 import sys
 import textwrap
+import types
 import typing
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from lab import demo
+from lab import demo, run, train
 
 COMMANDS: dict[str, tuple[type, Callable[[Any], None]]] = {
+    "run": (run.RunCommand, run.run),
+    "train": (train.TrainCommand, train.train),
     "demo": (demo.DemoSettings, demo.demo),
 }
 
@@ -60,8 +63,11 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
     docs = field_docs(cls)
     for field in dataclasses.fields(cls):
         kind, flag = hints[field.name], "--" + field.name.replace("_", "-")
+        if isinstance(kind, types.UnionType):  # `float | None`: optional, no default value
+            kind = next(arg for arg in typing.get_args(kind) if arg is not type(None))
         options: dict[str, Any] = {"default": field.default, "dest": field.name}
-        options["help"] = f"{docs.get(field.name, '')} (default: {field.default})"
+        shown = "" if field.default is None else f" (default: {field.default})"
+        options["help"] = f"{docs.get(field.name, '')}{shown}"
         if kind is bool:
             options["action"] = argparse.BooleanOptionalAction
         elif typing.get_origin(kind) is typing.Literal:

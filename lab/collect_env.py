@@ -69,8 +69,8 @@ class CollectEnv(gym.Env[np.ndarray, np.int64]):
 
     @property
     def state(self) -> np.ndarray:
-        """The current layout: 7 board cells, the agent's first, then the objects'."""
-        return self._games.layouts[0].copy()
+        """The current layout, uint8 [7]: the agent's board cell, then the objects'."""
+        return self._games.layouts[0].astype(np.uint8)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -8,7 +8,9 @@ Autoreset (gymnasium's NEXT_STEP mode, as in `CartPoleVectorEnv`): a game that t
 truncated at step t is reset at step t + 1, whatever its action; that step returns the new
 episode's first frame, reward 0, terminated and truncated False, and `info["steps"]` 0. So a
 transition whose previous step ended an episode is not a transition of the game; training code
-drops it.
+drops it. With `autoreset_mode=AutoresetMode.DISABLED`, a game that ended stays as it ended
+(its actions ignored, reward 0, flags False) until `reset(options={"reset_mask": ...})`: each
+game then draws exactly one layout per reset, however long the other games play on.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from lab.game import (
     N_OBJECTS,
     Games,
     check_layout,
+    draw_layouts,
     parse_task,
     random_layout,
     task_rewards,
@@ -44,11 +47,13 @@ class CollectVectorEnv(VectorEnv):
         render_mode: None or "rgb_array" (`render()` then returns the N current frames).
         copy: return a fresh array of frames from `reset` and `step`; with False, a read-only
             view of the env's own buffer, which the next step rewrites in place.
+        autoreset_mode: NEXT_STEP (the default) or DISABLED, see the module docstring.
 
     `reset(options={"layout": cells})` fixes the layouts: one layout for every game, or [N, 7];
     `options={"reset_mask": mask}` resets only the games where the mask is True. `info` holds
     "steps" [N] and "collected" [N]: the index in `lab.game.OBJECTS` of the object each game
-    picked up this step, -1 where none. `state` is the compact state: the layouts [N, 7].
+    picked up this step, -1 where none. `state` is the compact state: the layouts [N, 7];
+    `draw` turns compact states back into frames (replay buffers store states, not frames).
     """
 
     metadata = {  # noqa: RUF012
@@ -64,6 +69,7 @@ class CollectVectorEnv(VectorEnv):
         max_steps: int = 1000,
         render_mode: str | None = None,
         copy: bool = True,
+        autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
@@ -75,6 +81,10 @@ class CollectVectorEnv(VectorEnv):
         self.max_steps = check_max_steps(max_steps)
         self.render_mode = render_mode
         self.copy = copy
+        modes = (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED)
+        if autoreset_mode not in modes:
+            raise ValueError(f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}")
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.single_observation_space = spaces.Box(0, 255, FRAME_SHAPE, dtype=np.uint8)
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -82,13 +92,18 @@ class CollectVectorEnv(VectorEnv):
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self._games = Games(self.num_envs)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
-        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ended = np.zeros(self.num_envs, dtype=bool)
         self._no_collection = np.full(self.num_envs, -1, dtype=np.int64)
 
     @property
     def state(self) -> np.ndarray:
-        """The current layouts [N, 7]: each game's agent cell, then its objects' cells."""
-        return self._games.layouts.copy()
+        """The current layouts, uint8 [N, 7]: each game's agent cell, then its objects' cells."""
+        return self._games.layouts.astype(np.uint8)
+
+    @staticmethod
+    def draw(states: np.ndarray) -> np.ndarray:
+        """The frames [M, 84, 84, 3] of compact states [M, 7], exactly as observed."""
+        return draw_layouts(states)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -112,7 +127,7 @@ class CollectVectorEnv(VectorEnv):
         else:
             self._games.place(games, self._check_layouts(layouts)[games])
             self._steps[games] = 0
-        self._autoreset[games] = False
+        self._ended[games] = False
         info = {"steps": self._steps.copy(), "collected": self._no_collection.copy()}
         return self._frames(), info
 
@@ -132,14 +147,18 @@ class CollectVectorEnv(VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         collected = self._no_collection.copy()
-        playing = np.flatnonzero(~self._autoreset)
-        rewards[playing], terminated[playing], collected[playing] = self._games.step(
-            playing, actions[playing], self.object_rewards
+        playing = ~self._ended
+        games = np.flatnonzero(playing)
+        rewards[games], terminated[games], collected[games] = self._games.step(
+            games, actions[games], self.object_rewards
         )
-        self._steps[playing] += 1
-        self._reset_games(np.flatnonzero(self._autoreset))
-        truncated = ~terminated & (self._steps >= self.max_steps)
-        self._autoreset = terminated | truncated
+        self._steps[games] += 1
+        truncated = playing & ~terminated & (self._steps >= self.max_steps)
+        if self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP:
+            self._reset_games(np.flatnonzero(self._ended))
+            self._ended = terminated | truncated
+        else:
+            self._ended |= terminated | truncated
         info = {"steps": self._steps.copy(), "collected": collected}
         return self._frames(), rewards, terminated, truncated, info
 

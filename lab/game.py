@@ -88,6 +88,18 @@ def task_rewards(task: str) -> np.ndarray:
     return np.array([GOAL_REWARD if name in goals else OTHER_REWARD for name in OBJECTS])
 
 
+def episode_returns(
+    values: np.ndarray, collected: np.ndarray, steps: np.ndarray, step_cost: float
+) -> np.ndarray:
+    """Returns under per-episode object values [E, 6] of episodes that collected object
+    `collected` [E] (-1: none) after `steps` [E] steps."""
+    values = np.broadcast_to(values, (len(collected), N_OBJECTS))
+    picked = collected >= 0
+    returns = -step_cost * steps.astype(np.float64)
+    returns[picked] += step_cost + values[picked, collected[picked]]
+    return returns
+
+
 def random_layout(rng: np.random.Generator) -> np.ndarray:
     """A layout with the agent and six objects on 7 distinct uniformly drawn free cells."""
     return FREE_CELLS[rng.choice(N_FREE, size=1 + N_OBJECTS, replace=False)]
@@ -224,3 +236,11 @@ class Games:
     def _paint(self, games: np.ndarray, cells: np.ndarray, tiles: np.ndarray) -> None:
         rows, cols = np.divmod(cells, SIZE)
         self._cells[games, rows, :, cols] = TILES[tiles]
+
+
+def draw_layouts(layouts: np.ndarray) -> np.ndarray:
+    """The frames [L, 84, 84, 3] of layouts [L, 7], as the envs would show them."""
+    layouts = np.asarray(layouts, dtype=np.int64).reshape(-1, 1 + N_OBJECTS)
+    games = Games(len(layouts))
+    games.place(np.arange(len(layouts)), layouts)
+    return games.frames

@@ -32,6 +32,7 @@ from lab.game import (
     NEXT_CELL,
     PICKUP,
     STEP_REWARD,
+    episode_returns,
 )
 
 NEXT_FREE = FREE_INDEX[NEXT_CELL[FREE_CELLS]]
@@ -185,7 +186,4 @@ def greedy_returns(
         if not going.any():
             break
         here = NEXT_FREE[here, action]
-    returns = -step_cost * steps
-    done = collected >= 0
-    returns[done] += step_cost + values[rows[done], collected[done]]
-    return returns, steps, collected
+    return episode_returns(values, collected, steps, step_cost), steps, collected

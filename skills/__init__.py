@@ -1,8 +1,30 @@
-"""Skills: entropy-regularised Q-functions and their weighted composition (Eq. 9).
+"""Skills: entropy-regularised Q-functions learned from pixels, and their composition (Eq. 9).
 
-This layer knows torch and gymnasium, never `lab`.
+    skill = skills.load("purple_circle")     # a shipped skill, or a path
+    skill.q(obs)                             # uint8 [B, 84, 84, 3] -> Q-values [B, 5]
+    skills.compose(qs, w, tau)               # Eq. 9 over a stack of Q-values
+
+This layer knows torch and gymnasium, never `lab`: `skills.train` learns on any batched pixel env.
 """
 
 from skills.compose import check_weights, compose
+from skills.library import Skill, check_compatible, compose_skills, load, save, shipped
+from skills.network import Architecture, CellQNetwork
+from skills.threads import use_threads
+from skills.train import TrainSettings, train
 
-__all__ = ["check_weights", "compose"]
+__all__ = [
+    "Architecture",
+    "CellQNetwork",
+    "Skill",
+    "TrainSettings",
+    "check_compatible",
+    "check_weights",
+    "compose",
+    "compose_skills",
+    "load",
+    "save",
+    "shipped",
+    "train",
+    "use_threads",
+]

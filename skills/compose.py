@@ -5,7 +5,8 @@
 computed as a logsumexp of Q_i / tau + log w_i, so it neither overflows nor underflows for any
 |Q| / tau a float holds; a skill of weight 0 drops out. Weights must be finite, >= 0, not all
 zero, one per skill; they are normalised to sum 1 (Eq. 9 is stated on the simplex, and scaling
-every weight by c only shifts Q_w by tau * log c, which changes no policy).
+every weight by c only shifts Q_w by tau * log c, which changes no policy). Weights may also
+differ per sample: [n_skills, *batch], one weight vector per leading index of the Q-values.
 """
 
 from __future__ import annotations
@@ -19,32 +20,43 @@ Array = TypeVar("Array")
 
 
 def check_weights(w: object, n_skills: int) -> np.ndarray:
-    """Weights validated and normalised to sum 1, as float64 [n_skills]."""
-    weights = np.asarray(w, dtype=np.float64).reshape(-1) if np.ndim(w) <= 1 else None
-    if weights is None or len(weights) != n_skills:
+    """Weights validated and normalised to sum 1 over skills: float64 [n_skills, *batch]."""
+    weights = np.asarray(w, dtype=np.float64)
+    if weights.ndim == 0 or len(weights) != n_skills:
         raise ValueError(f"weights must be {n_skills} numbers, one per skill, got {w!r}")
-    if not np.isfinite(weights).all() or (weights < 0).any() or not (weights > 0).any():
-        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {weights.tolist()}")
-    return weights / weights.sum()
+    if not np.isfinite(weights).all() or (weights < 0).any() or not (weights > 0).any(axis=0).all():
+        shown = weights.tolist() if weights.ndim == 1 else "a batch with such a vector"
+        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {shown}")
+    return weights / weights.sum(axis=0)
 
 
 def compose(qs: Array, w: object, tau: float) -> Array:
     """Eq. 9 over a stack of Q-values `qs` [n_skills, ...], numpy array or torch tensor alike.
 
-    Returns Q_w with the stack's other dimensions, of the same kind, dtype and device as `qs`.
+    `w` is one weight per skill [n_skills], or one vector per sample [n_skills, *batch] where
+    `batch` is the leading shape of `qs[0]`. Returns Q_w with the shape of `qs[0]`, of the same
+    kind, dtype and device as `qs`.
     """
     if not (isinstance(tau, int | float | np.floating) and np.isfinite(tau) and tau > 0):
         raise ValueError(f"tau must be a finite number > 0, got {tau!r}")
     weights = check_weights(w, len(qs))
-    keep = np.flatnonzero(weights > 0)
-    log_w = np.log(weights[keep]).reshape(-1, *[1] * (np.ndim(qs) - 1))
+    if weights.shape[1:] != tuple(np.shape(qs)[1 : weights.ndim]):
+        raise ValueError(
+            f"weights of shape {list(weights.shape)} do not fit Q-values of shape "
+            f"{list(np.shape(qs))}: per-sample weights are [n_skills, *leading shape]"
+        )
+    shape = weights.shape + (1,) * (np.ndim(qs) - weights.ndim)
+    with np.errstate(divide="ignore"):
+        log_w = np.log(weights).reshape(shape)
     torch = sys.modules.get("torch")
     if torch is not None and isinstance(qs, torch.Tensor):
-        kept = qs.index_select(0, torch.as_tensor(keep, device=qs.device))
-        z = kept / tau + torch.as_tensor(log_w, dtype=qs.dtype, device=qs.device)
+        log_w = torch.as_tensor(log_w, dtype=qs.dtype, device=qs.device)
+        z = torch.where(log_w > -torch.inf, qs / tau + log_w, -torch.inf)
         return tau * torch.logsumexp(z, dim=0)
     values = np.asarray(qs)
     dtype = values.dtype if np.issubdtype(values.dtype, np.floating) else np.float64
-    z = values[keep].astype(dtype, copy=False) / tau + log_w.astype(dtype)
+    with np.errstate(invalid="ignore"):
+        z = np.where(log_w > -np.inf, values.astype(dtype, copy=False) / tau + log_w, -np.inf)
+    z = z.astype(dtype, copy=False)
     top = z.max(axis=0)
     return tau * (top + np.log(np.exp(z - top).sum(axis=0)))

@@ -79,3 +79,18 @@ def test_bad_weights_are_refused_with_their_value(weights, message):
 def test_bad_tau_is_refused(tau):
     with pytest.raises(ValueError, match="tau must be a finite number > 0"):
         compose(QS, W, tau)
+
+
+def test_weights_may_differ_per_sample():
+    per_sample = RNG.dirichlet(np.ones(3), size=4).T  # [3 skills, 4 samples]
+    together = compose(QS, per_sample, 0.6)
+    for i in range(4):
+        np.testing.assert_allclose(together[i], compose(QS[:, i], per_sample[:, i], 0.6))
+    torch_together = compose(torch.from_numpy(QS), per_sample, 0.6)
+    np.testing.assert_allclose(torch_together.numpy(), together, rtol=1e-13)
+    with pytest.raises(ValueError, match="do not fit Q-values"):
+        compose(QS, per_sample[:, :3], 0.6)
+    bad = per_sample.copy()
+    bad[:, 2] = 0.0
+    with pytest.raises(ValueError, match="not all 0"):
+        compose(QS, bad, 0.6)

@@ -109,3 +109,20 @@ def test_render_returns_the_current_frames():
     env = CollectVectorEnv(3, render_mode="rgb_array")
     obs, _ = env.reset(seed=1)
     assert np.array_equal(env.render(), obs) and env.render().shape == (3, 84, 84, 3)
+
+
+def test_without_autoreset_an_ended_game_waits_for_its_reset():
+    env = CollectVectorEnv(2, autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    layout = [11, 12, 21, 88, 25, 77, 81]
+    env.reset(seed=0, options={"layout": layout})
+    env.step(np.array([1, 0]))
+    _, _, terminated, _, _ = env.step(np.array([4, 0]))
+    assert terminated.tolist() == [True, False]
+    for _ in range(3):
+        _, rewards, terminated, truncated, info = env.step(np.array([2, 2]))
+        assert rewards[0] == 0.0 and not terminated[0] and not truncated[0]
+        assert info["steps"][0] == 2 and env.state[0].tolist() == [12, *layout[1:]]
+    env.reset(options={"reset_mask": np.array([True, False])})
+    single = gym.make(lab.ENV_ID)
+    single.reset(seed=0)  # the fixed layout drew nothing: this is game 0's first draw
+    assert env.state[0].tolist() == single.unwrapped.state.tolist()

@@ -1,0 +1,78 @@
+"""How good a learned skill is, measured against the exact oracle.
+
+- `play_greedy` plays a Q-function's greedy policy from fixed layouts in the batched env, one
+  forward pass per step for all the games still going.
+- `evaluate_skill` scores a skill on layouts it did not train on: success (its goal object
+  picked up), mean return against the optimal mean return (shortest paths), and mean |Q - Q*|
+  over every free cell and action, Q* from soft value iteration at the skill's tau and gamma.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from lab import ENV_ID
+from lab.game import FREE_CELLS, FREE_INDEX, N_FREE, draw_layouts, task_rewards
+from lab.oracle import shortest_path_values, soft_value_iteration
+
+QFunction = Callable[[np.ndarray], np.ndarray]
+"""Frames uint8 [B, 84, 84, 3] to Q-values [B, 5]."""
+
+
+def play_greedy(
+    q: QFunction, layouts: np.ndarray, task: str, max_steps: int = 1000
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns (returns, steps, collected object index or -1) of each layout's greedy episode."""
+    n = len(layouts)
+    env = gym.make_vec(ENV_ID, num_envs=n, task=task, max_steps=max_steps, copy=False)
+    frames, _ = env.reset(options={"layout": layouts})
+    returns, steps, collected = np.zeros(n), np.zeros(n, dtype=np.int64), np.full(n, -1)
+    going = np.ones(n, dtype=bool)
+    actions = np.zeros(n, dtype=np.int64)
+    while going.any():
+        actions[going] = np.asarray(q(frames[going])).argmax(axis=1)
+        frames, rewards, terminated, truncated, info = env.step(actions)
+        returns[going] += rewards[going]
+        steps[going] = info["steps"][going]
+        collected[going] = info["collected"][going]
+        going &= ~(terminated | truncated)
+    return returns, steps, collected
+
+
+def cell_frames(layouts: np.ndarray) -> np.ndarray:
+    """Frames [L * 58, ...] of each layout with the agent on each free cell, in cell order."""
+    states = np.repeat(layouts, N_FREE, axis=0)
+    states[:, 0] = np.tile(FREE_CELLS, len(layouts))
+    return draw_layouts(states)
+
+
+def q_maps(q: QFunction, layouts: np.ndarray, batch: int = 1024) -> np.ndarray:
+    """The Q-values [L, 58, 5] of every free cell of each layout, as `q` sees them."""
+    frames = cell_frames(layouts)
+    values = [np.asarray(q(frames[i : i + batch])) for i in range(0, len(frames), batch)]
+    return np.concatenate(values).reshape(len(layouts), N_FREE, -1)
+
+
+def evaluate_skill(
+    q: QFunction, task: str, tau: float, gamma: float, layouts: np.ndarray, q_layouts: int = 100
+) -> dict[str, float]:
+    """Scores of a skill's greedy policy and Q-values on `layouts`; see the module docstring."""
+    rewards = task_rewards(task)
+    returns, steps, collected = play_greedy(q, layouts, task)
+    starts = FREE_INDEX[layouts[:, 0]]
+    optimal = shortest_path_values(layouts, rewards)[np.arange(len(layouts)), starts]
+    subset = layouts[:q_layouts]
+    q_star = soft_value_iteration(subset, rewards, tau, gamma).q
+    return {
+        "layouts": len(layouts),
+        "success_rate": float(np.isin(collected, np.flatnonzero(rewards > 0)).mean()),
+        "mean_return": float(returns.mean()),
+        "optimal_mean_return": float(optimal.mean()),
+        "return_ratio": float(returns.mean() / optimal.mean()),
+        "mean_steps": float(steps.mean()),
+        "mean_abs_q_error": float(np.abs(q_maps(q, subset) - q_star).mean()),
+        "q_error_layouts": len(subset),
+    }

@@ -1,0 +1,190 @@
+"""A run's Rerun recording (.rrd): the entity paths of the design, written by `RunRecording`.
+
+Timelines: `iteration` (Algorithm 1's t) and `step` (env steps of the run, counted across its
+episodes). Entities:
+
+    /config                   static TextDocument: the run's whole configuration as JSON
+                              (bandit, parameters, seed, preset, skills, versions, the oracle's
+                              best weight and curve)
+    /oracle/mean_reward       static LineStrips2D: points (w, mu(w)), the true expected return
+                              (context-free presets; contextual runs log it per iteration, for x_t)
+    /bandit/weight/<skill>    Scalars: the weight w_t of each skill
+    /bandit/reward            Scalars: R_t, the episode's return under the preference
+    /bandit/mean_reward       Scalars: the running mean of R_1..R_t
+    /bandit/regret            Scalars: cumulative regret, sum_s mu*(x_s) - mu(w_s, x_s)
+    /bandit/estimate/<skill>  Scalars: the bandit's current best-weight estimate
+    /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits)
+    /bandit/context           BarChart: the context x_t (contextual presets)
+    /bandit/hoo/tree          Boxes2D: HOO's nodes, interval [lo, hi) of w by depth, coloured by
+                              mean; AnyValues count, mean, u_value, b_value per node
+    /bandit/zooming/arms      Points2D: Zooming's active arms (w, mean) with radii; AnyValues count
+    /env/frame                Image: the 84x84 RGB frame (episodes that carry frames)
+    /env/action               TextLog: the action taken
+    /q/<skill>, /q/composed   Image: the layout's value map, max_a Q of every cell (walls black)
+
+A recording is flushed after every iteration, so a killed run leaves a file readable up to
+its last finished iteration.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from lab.game import ACTION_NAMES, FREE_CELLS, SIZE
+
+APP_ID = "composition-lab"
+MAP_SCALE = 8  # each cell of a value map is drawn as MAP_SCALE x MAP_SCALE pixels
+
+
+def value_map_image(values: np.ndarray, low: float, high: float) -> np.ndarray:
+    """An RGB image of per-free-cell values [58] (blue low, yellow high; walls black)."""
+    grid = np.full(SIZE * SIZE, np.nan)
+    grid[FREE_CELLS] = values
+    level = np.clip((grid - low) / max(high - low, 1e-9), 0.0, 1.0)
+    rgb = np.stack([255 * level, 200 * level + 40 * (1 - level), 255 * (1 - level)], axis=-1)
+    rgb[np.isnan(grid)] = 0
+    image = rgb.reshape(SIZE, SIZE, 3).astype(np.uint8)
+    return image.repeat(MAP_SCALE, axis=0).repeat(MAP_SCALE, axis=1)
+
+
+def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blueprint:
+    """The default layout: the game and its value maps left, the bandit's story right."""
+    maps = [rrb.Spatial2DView(origin=f"/q/{name}", name=f"Q {name}") for name in skill_names]
+    learning = [
+        rrb.TimeSeriesView(origin="/bandit/weight", name="chosen weights w_t"),
+        rrb.TimeSeriesView(
+            contents=["/bandit/reward", "/bandit/mean_reward"], name="return R_t and mean"
+        ),
+        rrb.TimeSeriesView(origin="/bandit/regret", name="cumulative regret"),
+    ]
+    if bandit == "hoo":
+        learning.append(rrb.Spatial2DView(origin="/bandit/hoo", name="HOO tree"))
+    elif bandit == "zooming":
+        learning.append(rrb.Spatial2DView(origin="/bandit/zooming", name="Zooming arms"))
+    else:
+        learning.append(rrb.BarChartView(origin="/bandit/arms", name="arm selections"))
+    if contextual:
+        learning.append(rrb.BarChartView(origin="/bandit/context", name="context x_t"))
+    game = rrb.Vertical(
+        rrb.Spatial2DView(origin="/env", name="game"),
+        rrb.Horizontal(rrb.Spatial2DView(origin="/q/composed", name="Q composed"), *maps),
+        rrb.TextDocumentView(origin="/config", name="configuration"),
+        row_shares=[3, 2, 2],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(game, rrb.Vertical(*learning), column_shares=[2, 3]),
+        collapse_panels=True,
+    )
+
+
+class RunRecording:
+    """Writes one run to one .rrd file; every method logs at the current iteration."""
+
+    def __init__(self, path: str | Path, config: dict[str, Any]) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.skills: list[str] = list(config["skills"])
+        self.stream = rr.RecordingStream(APP_ID, recording_id=config["name"])
+        contextual = config["preset"].endswith("contextual")
+        self.stream.save(
+            self.path, default_blueprint=blueprint(self.skills, contextual, config["bandit"])
+        )
+        self.stream.log("/config", rr.TextDocument(json.dumps(config, indent=2)), static=True)
+        oracle = config.get("oracle", {})
+        if "w" in oracle:
+            self.oracle_curve(np.asarray(oracle["w"]), np.asarray(oracle["mu"]), static=True)
+        styles = {
+            "/bandit/reward": "R_t",
+            "/bandit/mean_reward": "mean R",
+            "/bandit/regret": "regret",
+        }
+        for entity, name in styles.items():
+            self.stream.log(entity, rr.SeriesLines(names=name), static=True)
+        self.step = 0
+
+    def at(self, iteration: int) -> None:
+        self.stream.set_time("iteration", sequence=iteration)
+
+    def oracle_curve(self, w: np.ndarray, mu: np.ndarray, static: bool = False) -> None:
+        self.stream.log(
+            "/oracle/mean_reward", rr.LineStrips2D([np.stack([w, mu], axis=1)]), static=static
+        )
+
+    def iteration(
+        self,
+        weights: np.ndarray,
+        reward: float,
+        mean_reward: float,
+        regret: float,
+        estimate: np.ndarray,
+    ) -> None:
+        log = self.stream.log
+        for name, w, e in zip(self.skills, weights, estimate, strict=True):
+            log(f"/bandit/weight/{name}", rr.Scalars(float(w)))
+            log(f"/bandit/estimate/{name}", rr.Scalars(float(e)))
+        log("/bandit/reward", rr.Scalars(reward))
+        log("/bandit/mean_reward", rr.Scalars(mean_reward))
+        log("/bandit/regret", rr.Scalars(regret))
+
+    def arms(self, counts: np.ndarray) -> None:
+        self.stream.log("/bandit/arms", rr.BarChart(np.asarray(counts, dtype=np.float64)))
+
+    def context(self, x: np.ndarray) -> None:
+        self.stream.log("/bandit/context", rr.BarChart(np.asarray(x, dtype=np.float64)))
+
+    def hoo_tree(self, tree: dict[str, np.ndarray]) -> None:
+        """HOO's `info()`: one box per node, its w interval on x and its depth on y."""
+        lo, hi, depth = tree["lo"][:, 0], tree["hi"][:, 0], tree["depth"]
+        mean = np.nan_to_num(tree["mean"], nan=0.0)
+        shade = np.clip((mean - mean.min()) / max(np.ptp(mean), 1e-9), 0, 1)
+        colours = np.stack([255 * shade, 80 + 100 * shade, 255 * (1 - shade)], axis=1)
+        self.stream.log(
+            "/bandit/hoo/tree",
+            rr.Boxes2D(
+                centers=np.stack([(lo + hi) / 2, depth + 0.5], axis=1),
+                sizes=np.stack([hi - lo, np.full_like(lo, 0.9)], axis=1),
+                colors=colours.astype(np.uint8),
+            ),
+            rr.AnyValues(
+                count=tree["count"].astype(np.float64),
+                mean=tree["mean"],
+                u_value=tree["U"],
+                b_value=tree["B"],
+            ),
+        )
+
+    def zooming_arms(self, arms: dict[str, np.ndarray]) -> None:
+        points = np.stack([arms["points"][:, 0], np.nan_to_num(arms["means"])], axis=1)
+        self.stream.log(
+            "/bandit/zooming/arms",
+            rr.Points2D(points, radii=arms["radii"]),
+            rr.AnyValues(count=arms["counts"].astype(np.float64)),
+        )
+
+    def value_maps(self, maps: dict[str, np.ndarray]) -> None:
+        """Per-cell values [58] of the layout, for each skill and "composed"."""
+        low = min(float(m.min()) for m in maps.values())
+        high = max(float(m.max()) for m in maps.values())
+        for name, values in maps.items():
+            self.stream.log(f"/q/{name}", rr.Image(value_map_image(values, low, high)))
+
+    def frame(self, frame: np.ndarray, action: int | None) -> None:
+        """One env step of a recorded episode: the frame seen, and the action taken on it."""
+        self.stream.set_time("step", sequence=self.step)
+        self.stream.log("/env/frame", rr.Image(frame))
+        if action is not None:
+            self.stream.log("/env/action", rr.TextLog(ACTION_NAMES[action]))
+        self.step += 1
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.flush()
+        self.stream.disconnect()

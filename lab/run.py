@@ -1,0 +1,378 @@
+"""`lab run`: Algorithm 1 of the paper, streamed to a Rerun recording.
+
+    for t = 1..T:
+        w_t = bandit.select(x_t)            # x_t: the context, for contextual presets
+        Q_t = compose(skills, w_t, tau)     # Eq. 9
+        R_t = one episode acting on Q_t     # greedily (or Boltzmann at tau), from pixels
+        bandit.update(w_t, R_t, x_t)
+
+`Runs` advances many independent runs together: one batched env step and one forward pass of
+each skill per step serve all of them, and each run's results are identical to running it alone
+with its seed (its bandit, contexts, layouts and action sampling each draw from generators of
+that run's own). The truth (`lab.truth.Truth`) gives each iteration's regret against the
+oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every iteration.
+"""
+
+from __future__ import annotations
+
+import platform
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import metadata as package_metadata
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from tqdm import tqdm
+
+import bandits
+import skills
+from lab.collect_vector_env import CollectVectorEnv
+from lab.game import episode_returns
+from lab.preferences import PRESETS, Preference
+from lab.recording import RunRecording
+from lab.truth import GRID, DQNSkills, OracleSkills, SkillSource, Truth
+from skills.threads import DEFAULT_THREADS
+
+SKILLS = ("purple_circle", "beige_square")
+BANDIT_PARAMETERS = ("alpha", "tau", "gamma", "mu0", "sigma0", "v1", "rho", "R", "delta", "epsilon")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of Algorithm 1: a bandit, its parameters, a seed, a preset."""
+
+    bandit: str
+    params: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    preset: str = "paper"
+
+    @property
+    def name(self) -> str:
+        settings = "".join(f"-{k}{v:g}" for k, v in sorted(self.params.items()))
+        return f"{self.bandit}{settings}-{self.preset}-seed{self.seed}"
+
+
+def versions() -> dict[str, str]:
+    names = ("composition-lab", "numpy", "torch", "gymnasium", "rerun-sdk")
+    found = {}
+    for name in names:
+        try:
+            found[name] = package_metadata.version(name)
+        except package_metadata.PackageNotFoundError:
+            found[name] = "not installed"
+    return {**found, "python": platform.python_version()}
+
+
+def load_source(spec: str) -> SkillSource:
+    """`shipped`, `oracle` (at the shipped skills' tau) or a library directory."""
+    if spec == "oracle":
+        return OracleSkills(SKILLS, tau=skills.load(SKILLS[0]).tau)
+    if spec == "shipped":
+        return DQNSkills(SKILLS)
+    if not Path(spec).is_dir():
+        raise ValueError(f"--skills must be shipped, oracle or a skill directory; got {spec!r}")
+    return DQNSkills(SKILLS, library=spec)
+
+
+class Runs:
+    """Independent runs of Algorithm 1, advanced together one iteration at a time."""
+
+    def __init__(
+        self,
+        specs: list[RunSpec],
+        source: SkillSource,
+        truth: Truth,
+        max_steps: int = 1000,
+        policy: str = "greedy",
+        record_to: Callable[[RunSpec], Path | None] = lambda spec: None,
+        frames: Callable[[int], bool] = lambda t: True,
+        config: dict[str, Any] | None = None,
+    ) -> None:
+        self.specs, self.source, self.truth = specs, source, truth
+        self.policy, self.frames = policy, frames
+        self.bandits = [bandits.make(s.bandit, seed=s.seed, **s.params) for s in specs]
+        self.preferences = [Preference(s.preset, s.seed) for s in specs]
+        self.context_rngs = [np.random.default_rng([s.seed, 1]) for s in specs]
+        self.action_rngs = [np.random.default_rng([s.seed, 2]) for s in specs]
+        self.env = CollectVectorEnv(
+            len(specs), max_steps=max_steps, copy=False, autoreset_mode=AutoresetMode.DISABLED
+        )
+        self.obs, _ = self.env.reset(seed=[s.seed for s in specs])
+        self.t = 0
+        self.rewards: list[list[float]] = [[] for _ in specs]
+        self.regret = np.zeros(len(specs))
+        self.last_weights = np.full((len(source.names), len(specs)), np.nan)
+        self.configs = [{**self.run_config(i), **(config or {})} for i in range(len(specs))]
+        self.recordings = []
+        for spec, run_config in zip(specs, self.configs, strict=True):
+            path = record_to(spec)
+            self.recordings.append(RunRecording(path, run_config) if path else None)
+
+    def run_config(self, i: int) -> dict[str, Any]:
+        """The configuration of run i, as its recording stores it."""
+        spec = self.specs[i]
+        config: dict[str, Any] = {
+            "name": spec.name,
+            "bandit": spec.bandit,
+            "params": self.bandits[i].params,
+            "seed": spec.seed,
+            "preset": spec.preset,
+            "skills": list(self.source.names),
+            "skill_source": self.source.describe(),
+            "tau": self.source.tau,
+            "policy": self.policy,
+            "max_steps": self.env.max_steps,
+            "truth_layouts": len(self.truth.layouts),
+            "versions": versions(),
+        }
+        preference = self.preferences[i]
+        if not preference.contextual:
+            values = preference.values()
+            mu = self.truth.curve(values, preference.step_cost)
+            config["oracle"] = {
+                "w": GRID.tolist(),
+                "mu": mu.tolist(),
+                "best_weight": float(GRID[mu.argmax()]),
+                "best_mean_reward": float(mu.max()),
+            }
+        return config
+
+    def step_all(self) -> None:
+        """One iteration of Algorithm 1 in every run."""
+        n = len(self.specs)
+        contexts = [
+            p.context(rng) for p, rng in zip(self.preferences, self.context_rngs, strict=True)
+        ]
+        weights = np.stack(
+            [b.select(x) for b, x in zip(self.bandits, contexts, strict=True)], axis=1
+        )
+        self.last_weights = weights
+        if self.t > 0:
+            self.obs, _ = self.env.reset(options={"reset_mask": np.ones(n, dtype=bool)})
+        recorded = [i for i, r in enumerate(self.recordings) if r and self.frames(self.t)]
+        for r in self.recordings:
+            if r:
+                r.at(self.t)
+        if recorded:
+            self._log_value_maps(recorded, weights)
+        collected, steps = self._play(weights, recorded)
+        values = np.stack([p.values(x) for p, x in zip(self.preferences, contexts, strict=True)])
+        returns = episode_returns(values, collected, steps, self.preferences[0].step_cost)
+        for i, (bandit, x) in enumerate(zip(self.bandits, contexts, strict=True)):
+            w = weights[:, i]
+            bandit.update(w, float(returns[i]), x)
+            cost = self.preferences[i].step_cost
+            best = self.truth.best(values[i], cost)[1]
+            self.regret[i] += best - self.truth.mean_return(w[0], values[i], cost)
+            self.rewards[i].append(float(returns[i]))
+            if self.recordings[i]:
+                self._log_iteration(i, w, x)
+        if isinstance(self.source, OracleSkills):
+            self.source.forget()
+        self.t += 1
+
+    def _play(self, weights: np.ndarray, recorded: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.specs)
+        going = np.ones(n, dtype=bool)
+        collected = np.full(n, -1)
+        steps = np.zeros(n, dtype=np.int64)
+        actions = np.zeros(n, dtype=np.int64)
+        while going.any():
+            games = np.flatnonzero(going)
+            layouts = self.env.state[games]
+            q = skills.compose(
+                self.source.q(self.obs[games], layouts), weights[:, games], self.source.tau
+            )
+            actions[games] = self._act(q, games)
+            for i in recorded:
+                if going[i]:
+                    self.recordings[i].frame(self.obs[i], int(actions[i]))
+            self.obs, _, terminated, truncated, info = self.env.step(actions)
+            ended = going & (terminated | truncated)
+            collected[ended] = info["collected"][ended]
+            steps[ended] = info["steps"][ended]
+            going &= ~ended
+        for i in recorded:
+            self.recordings[i].frame(self.obs[i], None)
+        return collected, steps
+
+    def _act(self, q: np.ndarray, games: np.ndarray) -> np.ndarray:
+        if self.policy == "greedy":
+            return q.argmax(axis=1)
+        logits = (q - q.max(axis=1, keepdims=True)) / self.source.tau
+        p = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+        return np.array(
+            [self.action_rngs[g].choice(q.shape[1], p=row) for g, row in zip(games, p, strict=True)]
+        )
+
+    def _log_value_maps(self, recorded: list[int], weights: np.ndarray) -> None:
+        layouts = self.env.state[recorded]
+        maps = self.source.maps(layouts)  # [n_skills, L, 58, 5]
+        composed = skills.compose(maps, weights[:, recorded], self.source.tau)
+        for j, i in enumerate(recorded):
+            named = {name: maps[k, j].max(axis=-1) for k, name in enumerate(self.source.names)}
+            self.recordings[i].value_maps({**named, "composed": composed[j].max(axis=-1)})
+
+    def _log_iteration(self, i: int, w: np.ndarray, x: np.ndarray | None) -> None:
+        recording, bandit = self.recordings[i], self.bandits[i]
+        rewards = self.rewards[i]
+        estimate = bandit.best_weight(x)
+        recording.iteration(
+            w, rewards[-1], float(np.mean(rewards)), float(self.regret[i]), estimate
+        )
+        info = bandit.info(x)
+        if "counts" in info and bandit.name not in ("zooming",):
+            recording.arms(info["counts"])
+        if bandit.name == "hoo":
+            recording.hoo_tree(info)
+        if bandit.name == "zooming":
+            recording.zooming_arms(info)
+        if x is not None:
+            recording.context(x)
+            preference = self.preferences[i]
+            recording.oracle_curve(
+                GRID, self.truth.curve(preference.values(x), preference.step_cost)
+            )
+        recording.flush()
+
+    def close(self) -> None:
+        for recording in self.recordings:
+            if recording:
+                recording.close()
+
+
+@dataclass(frozen=True)
+class RunCommand:
+    """Settings of `lab run`."""
+
+    bandit: Literal["ucb", "softmax", "exp3", "thompson", "zooming", "hoo", "linucb", "lints"] = (
+        "hoo"
+    )
+    """the bandit algorithm"""
+    iterations: int = 1000
+    """iterations of Algorithm 1 (episodes)"""
+    seed: int = 0
+    """seed of the bandit, the layouts, the contexts and the hidden preference function"""
+    preset: Literal["paper", "paper-contextual"] = "paper"
+    """the preferences: paper (both goal objects worth +1) or paper-contextual"""
+    skills: str = "shipped"
+    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
+    out: str = ""
+    """the recording's path (default: recordings/<run name>.rrd)"""
+    frames_every: int = 1
+    """record frames and value maps of every k-th episode (0: none)"""
+    max_steps: int = 1000
+    """step limit of an episode"""
+    policy: Literal["greedy", "boltzmann"] = "greedy"
+    """act greedily on the composed Q, or sample from its Boltzmann policy at the skills' tau"""
+    threads: int = DEFAULT_THREADS
+    """torch threads"""
+    truth_layouts: int = 1000
+    """fixed random layouts behind the oracle's expected returns"""
+    progress: bool = True
+    """show a progress bar"""
+    alpha: float | None = None
+    """UCB, Zooming, LinUCB: exploration weight alpha"""
+    tau: float | None = None
+    """Softmax: temperature tau"""
+    gamma: float | None = None
+    """Exp3: exploration rate gamma"""
+    mu0: float | None = None
+    """Thompson: prior mean of every arm"""
+    sigma0: float | None = None
+    """Thompson: prior standard deviation"""
+    v1: float | None = None
+    """HOO: smoothness v1"""
+    rho: float | None = None
+    """HOO: smoothness rho"""
+    R: float | None = None
+    """LinTS: reward noise scale R"""
+    delta: float | None = None
+    """LinTS: confidence delta"""
+    epsilon: float | None = None
+    """LinTS: epsilon"""
+
+    def params(self) -> dict[str, float]:
+        given = {name: getattr(self, name) for name in BANDIT_PARAMETERS}
+        given = {name: value for name, value in given.items() if value is not None}
+        allowed = bandits.defaults(self.bandit)
+        wrong = sorted(set(given) - set(allowed))
+        if wrong:
+            takes = ", ".join(f"--{p}" for p in allowed if p in BANDIT_PARAMETERS) or "none"
+            raise ValueError(
+                f"{self.bandit} takes no --{', --'.join(wrong)}; its parameters: {takes}"
+            )
+        return given
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1:
+            raise ValueError(f"--iterations must be >= 1, got {self.iterations}")
+        if self.frames_every < 0:
+            raise ValueError(f"--frames-every must be >= 0, got {self.frames_every}")
+        if self.preset not in PRESETS:
+            raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
+        contextual = self.bandit in bandits.CONTEXTUAL
+        if contextual != (self.preset == "paper-contextual"):
+            raise ValueError(
+                f"--bandit {self.bandit} needs --preset "
+                f"{'paper-contextual' if contextual else 'paper'} (only contextual bandits see x)"
+            )
+        bandits.make(self.bandit, seed=self.seed, **self.params())  # refuses bad parameters now
+
+
+def run(command: RunCommand) -> None:
+    """Run Algorithm 1 with one bandit; write recordings/<name>.rrd and print a summary."""
+    spec = RunSpec(command.bandit, command.params(), command.seed, command.preset)
+    path = Path(command.out) if command.out else Path("recordings") / f"{spec.name}.rrd"
+    with skills.use_threads(command.threads):
+        source = load_source(command.skills)
+        truth = Truth(source, command.truth_layouts, command.max_steps)
+        every = command.frames_every
+        runs = Runs(
+            [spec],
+            source,
+            truth,
+            command.max_steps,
+            command.policy,
+            record_to=lambda s: path,
+            frames=lambda t: every > 0 and t % every == 0,
+            config={"iterations": command.iterations, "command": command_line(command)},
+        )
+        bar = tqdm(range(command.iterations), disable=not command.progress, unit="it")
+        try:
+            for _ in bar:
+                runs.step_all()
+                mean, w = np.mean(runs.rewards[0]), runs.last_weights[0, 0]
+                bar.set_postfix(mean=f"{mean:.4f}", w=f"{w:.3f}", refresh=False)
+        except KeyboardInterrupt:
+            bar.close()
+            print(f"\nstopped after {runs.t} iterations")
+        finally:
+            runs.close()
+    print_summary(runs, path)
+
+
+def command_line(command: RunCommand) -> str:
+    parts = ["lab", "run"]
+    for name, value in command.__dict__.items():
+        if value is not None and name not in ("progress",) and value != "":
+            parts += [f"--{name.replace('_', '-')}", str(value)]
+    return " ".join(parts)
+
+
+def print_summary(runs: Runs, path: Path) -> None:
+    spec, bandit, rewards = runs.specs[0], runs.bandits[0], runs.rewards[0]
+    params = ", ".join(f"{k}={v}" for k, v in bandit.params.items())
+    print(f"{spec.bandit} ({params}), preset {spec.preset}, seed {spec.seed}: {runs.t} iterations")
+    if rewards:
+        print(f"  mean reward {np.mean(rewards):.4f}; final cumulative regret {runs.regret[0]:.2f}")
+    oracle = runs.configs[0].get("oracle")
+    if oracle:
+        estimate = bandit.best_weight(None)[0]
+        print(
+            f"  best-weight estimate w = {estimate:.3f}; the oracle's best w* = "
+            f"{oracle['best_weight']:.2f} (expected return {oracle['best_mean_reward']:.4f})"
+        )
+    print(f"  recording: {path}\n  view it:   lab replay {path}")

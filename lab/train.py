@@ -1,0 +1,124 @@
+"""`lab train`: learn a skill from pixels with soft DQN, score it against the oracle, save it.
+
+    lab train --task purple_circle [--steps N] [--seed S] [--out DIR]
+
+The skill is written as DIR/TASK.safetensors + DIR/TASK.json; its metadata holds the exact
+command that made it and its evaluation on `--eval-layouts` random layouts drawn from a seed
+(10**6 + seed) that training never uses.
+"""
+
+from __future__ import annotations
+
+import shlex
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import skills
+from lab import ENV_ID
+from lab.evaluate import evaluate_skill
+from lab.game import FRAME_SHAPE, GOAL_REWARD, OTHER_REWARD, STEP_REWARD, parse_task, random_layouts
+
+EVAL_SEED_OFFSET = 10**6
+
+
+@dataclass(frozen=True)
+class TrainCommand:
+    """Settings of `lab train`."""
+
+    task: str = "purple_circle"
+    """the skill's goal objects, e.g. purple_circle or purple_circle|beige_square"""
+    steps: int = skills.TrainSettings.steps
+    """environment steps of training"""
+    seed: int = 0
+    """seed of everything random in training"""
+    out: str = "library"
+    """directory the skill is written to (as TASK.safetensors and TASK.json)"""
+    episode_steps: int = 100
+    """step limit of training episodes (truncation bootstraps, so it only varies the layouts)"""
+    envs: int = skills.TrainSettings.envs
+    """games stepped together"""
+    tau: float = skills.TrainSettings.tau
+    """entropy temperature"""
+    threads: int = skills.TrainSettings.threads
+    """torch threads (1 is robust on a busy machine)"""
+    eval_layouts: int = 1000
+    """random layouts of the evaluation after training"""
+    record: str = ""
+    """if set, an .rrd file the training curves are logged to"""
+    progress: bool = True
+    """show a progress bar"""
+
+    def __post_init__(self) -> None:
+        parse_task(self.task)
+        if self.eval_layouts < 1:
+            raise ValueError(f"--eval-layouts must be >= 1, got {self.eval_layouts}")
+        if self.episode_steps < 1:
+            raise ValueError(f"--episode-steps must be >= 1, got {self.episode_steps}")
+
+    def command(self) -> str:
+        """The command line that reproduces this training."""
+        parts = ["lab", "train"]
+        for field in fields(self):
+            if field.name not in ("out", "record", "progress", "eval_layouts"):
+                parts += [f"--{field.name.replace('_', '-')}", str(getattr(self, field.name))]
+        return shlex.join(parts)
+
+
+def train(command: TrainCommand) -> None:
+    """Learn a skill from pixels with soft DQN and add it to a library."""
+    settings = skills.TrainSettings(
+        steps=command.steps,
+        seed=command.seed,
+        envs=command.envs,
+        tau=command.tau,
+        threads=command.threads,
+    )
+    task = "|".join(parse_task(command.task))
+
+    def make_env(n: int) -> gym.vector.VectorEnv:
+        return gym.make_vec(ENV_ID, num_envs=n, task=task, max_steps=command.episode_steps)
+
+    metadata = {
+        "task": task,
+        "env": {"id": ENV_ID, "episode_steps": command.episode_steps},
+        "reward": {"step": STEP_REWARD, "goal": GOAL_REWARD, "other": OTHER_REWARD},
+        "observation": {"shape": list(FRAME_SHAPE), "dtype": "uint8"},
+        "command": command.command(),
+    }
+    log = _curve_logger(command.record, task) if command.record else None
+    skill = skills.train(make_env, settings, metadata, progress=command.progress, log=log)
+    eval_rng = np.random.default_rng(EVAL_SEED_OFFSET + command.seed)
+    layouts = random_layouts(eval_rng, command.eval_layouts)
+    with skills.use_threads(command.threads):
+        scores = evaluate_skill(
+            lambda frames: skill.q(frames).numpy(), task, skill.tau, skill.gamma, layouts
+        )
+    skill.metadata["evaluation"] = scores
+    path = skills.save(skill, Path(command.out) / task)
+    record = skill.metadata["training"]
+    print(
+        f"{task}: {record['env_steps']} env steps, {record['updates']} updates in "
+        f"{record['wall_seconds']:.0f} s; greedy success {scores['success_rate']:.1%}, mean return "
+        f"{scores['mean_return']:.4f} ({scores['return_ratio']:.1%} of optimal "
+        f"{scores['optimal_mean_return']:.4f}), mean |Q - Q*| {scores['mean_abs_q_error']:.4f}"
+    )
+    print(f"wrote {path}")
+
+
+def _curve_logger(path: str, task: str):
+    import rerun as rr
+
+    stream = rr.RecordingStream("composition-lab-train", recording_id=f"train-{task}")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    stream.save(path)
+
+    def log(step: int, scalars: dict[str, float]) -> None:
+        stream.set_time("env_step", sequence=step)
+        for name, value in scalars.items():
+            stream.log(f"/train/{name}", rr.Scalars(value))
+        stream.flush()
+
+    return log

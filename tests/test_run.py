@@ -1,0 +1,169 @@
+"""Algorithm 1 (`lab.run`): runs together equal runs alone, the truth is exact, recordings hold
+the design's entity paths, and killed or interrupted runs leave readable files."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from lab.evaluate import play_greedy
+from lab.preferences import Preference
+from lab.run import Runs, RunSpec, load_source
+from lab.truth import Truth
+from skills import compose
+
+ORACLE = load_source("oracle")
+TRUTH = Truth(ORACLE, n_layouts=200)
+
+
+def scalars(path, entity: str) -> np.ndarray:
+    """The entity's Scalars in iteration order (its static styling has none)."""
+    batches = [c.to_record_batch() for c in RrdReader(path).stream().filter(content=entity)]
+    points = [
+        (t, v[0])
+        for b in batches
+        if "Scalars:scalars" in b.schema.names
+        for t, v in zip(
+            b.column("iteration").to_pylist(), b.column("Scalars:scalars").to_pylist(), strict=True
+        )
+    ]
+    return np.array([v for _, v in sorted(points)])
+
+
+def rows(path, entity: str) -> int:
+    return sum(
+        c.to_record_batch().num_rows for c in RrdReader(path).stream().filter(content=entity)
+    )
+
+
+def play(specs, iterations, record_to=lambda spec: None):
+    runs = Runs(specs, ORACLE, TRUTH, max_steps=200, record_to=record_to)
+    for _ in range(iterations):
+        runs.step_all()
+    runs.close()
+    return runs
+
+
+SPECS = [
+    RunSpec("ucb", {"alpha": 1.0}, seed=3),
+    RunSpec("hoo", {"v1": 0.2, "rho": 0.8}, seed=5),
+    RunSpec("linucb", {"alpha": 2.0}, seed=7, preset="paper-contextual"),
+]
+
+
+def test_runs_advanced_together_equal_each_run_alone():
+    together = play(SPECS, 15)
+    for i, spec in enumerate(SPECS):
+        alone = play([spec], 15)
+        assert together.rewards[i] == alone.rewards[0]
+        np.testing.assert_array_equal(together.regret[i], alone.regret[0])
+        assert together.bandits[i].state_dict() == alone.bandits[0].state_dict()
+
+
+def test_the_truth_is_the_mean_return_of_playing_in_the_env():
+    source = load_source("shipped")
+    truth = Truth(source, n_layouts=60)
+    values = Preference("paper", 0).values()
+    for w in (0.0, 0.3, 1.0):
+        q = lambda frames, w=w: compose(source.q(frames, None), [w, 1 - w], source.tau)  # noqa: E731
+        returns, *_ = play_greedy(q, truth.layouts, "purple_circle|beige_square")
+        assert truth.mean_return(w, values, 0.1) == pytest.approx(returns.mean(), abs=1e-9)
+
+
+def test_contextual_values_move_the_best_weight_with_the_context():
+    preference = Preference("paper-contextual", seed=11)
+    direction = preference._direction()
+    high = np.clip(2.5 + 2.5 * np.sign(direction), 0, 5)
+    low = 5 - high
+    assert preference.values(high)[0] > 0.99 and preference.values(low)[0] < -0.99
+    assert TRUTH.best(preference.values(high), 0.1)[0] > TRUTH.best(preference.values(low), 0.1)[0]
+
+
+def test_a_recording_holds_the_design_entity_paths(tmp_path):
+    rr.set_strict_mode(True)
+    runs = play(SPECS, 6, record_to=lambda spec: tmp_path / f"{spec.name}.rrd")
+    ucb, hoo, linucb = (tmp_path / f"{spec.name}.rrd" for spec in SPECS)
+    chunk = next(iter(RrdReader(ucb).stream().filter(content="/config")))
+    config = json.loads(chunk.to_record_batch().column("TextDocument:text").to_pylist()[0][0])
+    assert (
+        config["bandit"] == "ucb" and config["seed"] == 3 and config["skills"] == list(ORACLE.names)
+    )
+    assert 0 <= config["oracle"]["best_weight"] <= 1 and len(config["oracle"]["mu"]) == 101
+    np.testing.assert_allclose(scalars(ucb, "/bandit/reward"), runs.rewards[0])
+    np.testing.assert_allclose(scalars(ucb, "/bandit/regret")[-1], runs.regret[0])
+    weights = scalars(ucb, "/bandit/weight/purple_circle") + scalars(
+        ucb, "/bandit/weight/beige_square"
+    )
+    np.testing.assert_allclose(weights, 1.0)
+    assert rows(ucb, "/bandit/arms") == 6 and rows(hoo, "/bandit/hoo/tree") == 6
+    assert rows(linucb, "/bandit/context") == 6 and rows(hoo, "/bandit/context") == 0
+    assert rows(ucb, "/env/frame") > 6 and rows(ucb, "/q/composed") == 6
+
+
+def run_in_subprocess(tmp_path, *args):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    command = [sys.executable, "-m", "lab", "run", "--skills", "oracle", "--truth-layouts", "100"]
+    return subprocess.Popen(
+        [*command, *args, "--out", str(tmp_path / "run.rrd"), "--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+
+
+def wait_for_rows(path, entity, n, timeout=90.0):
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if path.exists():
+            try:
+                if rows(path, entity) >= n:
+                    return
+            except (OSError, ValueError):
+                pass
+        time.sleep(0.5)
+    raise AssertionError(f"{path} never held {n} rows of {entity}")
+
+
+def test_a_killed_run_leaves_a_file_readable_to_its_last_iteration(tmp_path):
+    process = run_in_subprocess(tmp_path, "--iterations", "100000")
+    wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 5)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    rewards = scalars(tmp_path / "run.rrd", "/bandit/reward")
+    regret = scalars(tmp_path / "run.rrd", "/bandit/regret")
+    assert len(rewards) >= 5 and abs(len(regret) - len(rewards)) <= 1
+
+
+def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
+    process = run_in_subprocess(tmp_path, "--iterations", "100000")
+    wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 3)
+    process.send_signal(signal.SIGINT)
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 0, out
+    assert "stopped after" in out and str(tmp_path / "run.rrd") in out
+    assert len(scalars(tmp_path / "run.rrd", "/bandit/reward")) >= 3
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("--bandit", "ucb", "--rho", "0.5"), "ucb takes no --rho; its parameters: --alpha"),
+        (("--bandit", "linucb"), "needs --preset paper-contextual"),
+        (("--bandit", "hoo", "--rho", "1.5"), "rho"),
+        (("--skills", "/no/such/dir"), "--skills must be shipped, oracle or a skill directory"),
+    ],
+)
+def test_run_mistakes_print_one_line_and_exit_2(args, message):
+    result = subprocess.run(
+        [sys.executable, "-m", "lab", "run", *args], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1
