@@ -1,7 +1,8 @@
 """The `lab` command line: one entry point, a subcommand per job, each with --help.
 
 Each subcommand's settings are a dataclass with a one-line docstring per field; its fields
-become the subcommand's options (`--field-name VALUE`). A mistake on the command line, or a
+become the subcommand's options (`--field-name VALUE`), or positional arguments where the field
+says `metadata={"positional": True}`. A mistake on the command line, or a
 setting the job refuses, prints one line naming the value and what is allowed, and exits 2
 (with LAB_DEBUG=1 in the environment, a refused setting shows its traceback instead).
 """
@@ -21,10 +22,12 @@ import typing
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from lab import demo, run, train
+from lab import demo, replay, report, run, train
 
 COMMANDS: dict[str, tuple[type, Callable[[Any], None]]] = {
     "run": (run.RunCommand, run.run),
+    "replay": (replay.ReplayCommand, replay.replay),
+    "report": (report.ReportCommand, report.report),
     "train": (train.TrainCommand, train.train),
     "demo": (demo.DemoSettings, demo.demo),
 }
@@ -66,8 +69,15 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
         if isinstance(kind, types.UnionType):  # `float | None`: optional, no default value
             kind = next(arg for arg in typing.get_args(kind) if arg is not type(None))
         options: dict[str, Any] = {"default": field.default, "dest": field.name}
-        shown = "" if field.default is None else f" (default: {field.default})"
+        shown = "" if field.default in (None, "") else f" (default: {field.default})"
         options["help"] = f"{docs.get(field.name, '')}{shown}"
+        if field.metadata.get("positional"):
+            del options["dest"]
+            options["metavar"] = field.name.upper()
+            if typing.get_origin(kind) is tuple:
+                options.update(nargs="*", type=typing.get_args(kind)[0])
+            parser.add_argument(field.name, **options)
+            continue
         if kind is bool:
             options["action"] = argparse.BooleanOptionalAction
         elif typing.get_origin(kind) is typing.Literal:
@@ -97,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     settings, job = COMMANDS[args.pop("command")]
     try:
         job(settings(**{key: tuple(v) if isinstance(v, list) else v for key, v in args.items()}))
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, RuntimeError) as error:
         if os.environ.get("LAB_DEBUG"):
             raise
         fail(str(error))

@@ -13,10 +13,13 @@ episodes). Entities:
     /bandit/mean_reward       Scalars: the running mean of R_1..R_t
     /bandit/regret            Scalars: cumulative regret, sum_s mu*(x_s) - mu(w_s, x_s)
     /bandit/estimate/<skill>  Scalars: the bandit's current best-weight estimate
-    /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits)
+    /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits), at
+                              abscissa w, each arm's first weight
     /bandit/context           BarChart: the context x_t (contextual presets)
     /bandit/hoo/tree          Boxes2D: HOO's nodes, interval [lo, hi) of w by depth, coloured by
-                              mean; AnyValues count, mean, u_value, b_value per node
+                              mean; AnyValues count, mean, u_value, b_value per node (`lab run`
+                              logs it each of the first 100 iterations, then every 10th: a
+                              snapshot of a 1,000-node tree is ~40 kB)
     /bandit/zooming/arms      Points2D: Zooming's active arms (w, mean) with radii; AnyValues count
     /env/frame                Image: the 84x84 RGB frame (episodes that carry frames)
     /env/action               TextLog: the action taken
@@ -132,8 +135,10 @@ class RunRecording:
         log("/bandit/mean_reward", rr.Scalars(mean_reward))
         log("/bandit/regret", rr.Scalars(regret))
 
-    def arms(self, counts: np.ndarray) -> None:
-        self.stream.log("/bandit/arms", rr.BarChart(np.asarray(counts, dtype=np.float64)))
+    def arms(self, counts: np.ndarray, arms: np.ndarray) -> None:
+        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight."""
+        bars = rr.BarChart(np.asarray(counts, dtype=np.float64), abscissa=np.asarray(arms)[:, 0])
+        self.stream.log("/bandit/arms", bars)
 
     def context(self, x: np.ndarray) -> None:
         self.stream.log("/bandit/context", rr.BarChart(np.asarray(x, dtype=np.float64)))
@@ -160,7 +165,8 @@ class RunRecording:
         )
 
     def zooming_arms(self, arms: dict[str, np.ndarray]) -> None:
-        points = np.stack([arms["points"][:, 0], np.nan_to_num(arms["means"])], axis=1)
+        w = np.asarray(arms["points"]).reshape(len(arms["counts"]), -1)[:, 0]
+        points = np.stack([w, np.nan_to_num(arms["means"])], axis=1)
         self.stream.log(
             "/bandit/zooming/arms",
             rr.Points2D(points, radii=arms["radii"]),

@@ -224,8 +224,8 @@ class Runs:
         )
         info = bandit.info(x)
         if "counts" in info and bandit.name not in ("zooming",):
-            recording.arms(info["counts"])
-        if bandit.name == "hoo":
+            recording.arms(info["counts"], info["arms"])
+        if bandit.name == "hoo" and (self.t < 100 or self.t % 10 == 0):
             recording.hoo_tree(info)
         if bandit.name == "zooming":
             recording.zooming_arms(info)

@@ -55,6 +55,7 @@ SPECS = [
     RunSpec("ucb", {"alpha": 1.0}, seed=3),
     RunSpec("hoo", {"v1": 0.2, "rho": 0.8}, seed=5),
     RunSpec("linucb", {"alpha": 2.0}, seed=7, preset="paper-contextual"),
+    RunSpec("zooming", {"alpha": 1.0}, seed=9),
 ]
 
 
@@ -89,7 +90,7 @@ def test_contextual_values_move_the_best_weight_with_the_context():
 def test_a_recording_holds_the_design_entity_paths(tmp_path):
     rr.set_strict_mode(True)
     runs = play(SPECS, 6, record_to=lambda spec: tmp_path / f"{spec.name}.rrd")
-    ucb, hoo, linucb = (tmp_path / f"{spec.name}.rrd" for spec in SPECS)
+    ucb, hoo, linucb, zooming = (tmp_path / f"{spec.name}.rrd" for spec in SPECS)
     chunk = next(iter(RrdReader(ucb).stream().filter(content="/config")))
     config = json.loads(chunk.to_record_batch().column("TextDocument:text").to_pylist()[0][0])
     assert (
@@ -105,6 +106,7 @@ def test_a_recording_holds_the_design_entity_paths(tmp_path):
     assert rows(ucb, "/bandit/arms") == 6 and rows(hoo, "/bandit/hoo/tree") == 6
     assert rows(linucb, "/bandit/context") == 6 and rows(hoo, "/bandit/context") == 0
     assert rows(ucb, "/env/frame") > 6 and rows(ucb, "/q/composed") == 6
+    assert rows(zooming, "/bandit/zooming/arms") == 6 and rows(zooming, "/bandit/arms") == 0
 
 
 def run_in_subprocess(tmp_path, *args):

@@ -1,0 +1,159 @@
+"""`lab replay`: the real Rerun binary serves a real recording to a web viewer on 127.0.0.1 only,
+and stops when Ctrl-C reaches `replay`; bad paths and ports are refused before anything starts."""
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from lab.recording import RunRecording
+from lab.replay import ReplayCommand, has_display, replay, rerun_binary, viewer_argv
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory) -> Path:
+    rr.set_strict_mode(True)
+    path = tmp_path_factory.mktemp("replay") / "run.rrd"
+    config = {
+        "name": "replay-test",
+        "bandit": "ucb",
+        "params": {"c": 1.0},
+        "seed": 0,
+        "preset": "paper",
+        "skills": ["purple_circle", "beige_square"],
+        "iterations": 3,
+    }
+    run = RunRecording(path, config)
+    for t in range(3):
+        run.at(t)
+        run.iteration(np.array([0.5, 0.5]), 1.0, 1.0, 0.0, np.array([0.5, 0.5]))
+    run.close()
+    return path
+
+
+@pytest.fixture(scope="module")
+def rerun_env(tmp_path_factory) -> dict[str, str]:
+    """No display, and Rerun's config and data (analytics off) in a temporary home."""
+    home = tmp_path_factory.mktemp("rerun-home")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(XDG_CONFIG_HOME=str(home / "config"), XDG_DATA_HOME=str(home / "data"))
+    subprocess.run(
+        [str(rerun_binary()), "analytics", "disable"], env=env, check=True, capture_output=True
+    )
+    return env
+
+
+def free_ports(n: int) -> list[int]:
+    sockets = [socket.socket() for _ in range(n)]
+    for s in sockets:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in sockets]
+    for s in sockets:
+        s.close()
+    return ports
+
+
+def listeners(port: int) -> set[str]:
+    """The local addresses listening on TCP `port`, as the kernel writes them (hex)."""
+    found = set()
+    for table in (Path("/proc/net/tcp"), Path("/proc/net/tcp6")):
+        if table.exists():
+            for line in table.read_text().splitlines()[1:]:
+                fields = line.split()
+                address, hex_port = fields[1].split(":")
+                if fields[3] == "0A" and int(hex_port, 16) == port:  # 0A: LISTEN
+                    found.add(address)
+    return found
+
+
+def test_without_a_display_the_web_viewer_serves_on_loopback_until_ctrl_c(
+    recording, rerun_env, tmp_path
+):
+    port, grpc_port = free_ports(2)
+    code = (
+        "from lab.replay import ReplayCommand, replay; "
+        f"replay(ReplayCommand({str(recording)!r}, port={port}, grpc_port={grpc_port}))"
+    )
+    log = tmp_path / "viewer.log"
+    with log.open("w") as stderr:
+        child = subprocess.Popen(
+            [sys.executable, "-c", code],
+            cwd=ROOT,
+            env=rerun_env,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+            start_new_session=True,
+        )
+    try:
+        line = child.stdout.readline()
+        shown = re.fullmatch(
+            r"Rerun web viewer \(pid (\d+)\): (http://127\.0\.0\.1:(\d+)/\S+)\n", line
+        )
+        assert shown, (line, log.read_text())
+        pid, url = int(shown[1]), shown[2]
+        assert int(shown[3]) == port and f"127.0.0.1%3A{grpc_port}%2Fproxy" in url
+        assert child.stdout.readline() == "Ctrl-C stops it.\n"
+        loopback_only = urllib.request.build_opener(urllib.request.ProxyHandler({}))
+        with loopback_only.open(url, timeout=10) as response:
+            page = response.read()
+        assert response.status == 200 and b"Rerun SDK-bundled web viewer" in page
+        assert listeners(port) == {"0100007F"} and listeners(grpc_port) == {"0100007F"}
+
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=20)
+        assert child.returncode == 0, log.read_text()
+        assert out == "Rerun viewer stopped.\n"
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+        assert listeners(port) == set() and listeners(grpc_port) == set()
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)  # the session started above: replay and viewer
+            child.wait()
+
+
+def test_the_native_viewer_is_used_where_there_is_a_display(recording, monkeypatch):
+    command = ReplayCommand(str(recording), port=9191, grpc_port=9292)
+    native = viewer_argv(command, web=False)
+    assert native == [str(rerun_binary()), str(recording), "--bind", "127.0.0.1", "--port", "9292"]
+    web = viewer_argv(command, web=True)
+    assert web == [*native, "--web-viewer", "--web-viewer-port", "9191"]
+    with open(native[0], "rb") as binary:
+        assert binary.read(2) != b"#!"  # the binary itself, not a script around it
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert not has_display()
+    monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
+    assert has_display()
+
+
+def test_bad_paths_and_ports_are_refused_before_anything_starts(recording, tmp_path):
+    with pytest.raises(ValueError, match="give the recording"):
+        ReplayCommand()
+    with pytest.raises(FileNotFoundError, match="no such recording file: .*missing.rrd"):
+        replay(ReplayCommand(str(tmp_path / "missing.rrd")))
+    (tmp_path / "notes.txt").write_text("not a recording")
+    for path in (tmp_path / "notes.txt", tmp_path):
+        with pytest.raises(ValueError, match=f"a recording is an .rrd file, got {path}"):
+            replay(ReplayCommand(str(path)))
+    with pytest.raises(ValueError, match="--port must be a port in 1..65535, got 0"):
+        ReplayCommand(str(recording), port=0)
+    with pytest.raises(ValueError, match="--port and --grpc-port must differ, both are 9000"):
+        ReplayCommand(str(recording), port=9000, grpc_port=9000)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ValueError, match=f"--port {port}: 127.0.0.1:{port} is taken"):
+            replay(ReplayCommand(str(recording), port=port, grpc_port=free_ports(1)[0], web=True))

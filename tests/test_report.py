@@ -1,0 +1,282 @@
+"""`lab report` on real recordings written by `RunRecording`: synthetic numbers in, the same
+numbers (computed here independently) out in report.md, valid PNG figures, and killed, cut,
+garbage and foreign files handled one line each."""
+
+import contextlib
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+from matplotlib.image import imread
+from rerun.chunk import RrdReader
+
+from lab.recording import RunRecording
+from lab.report import ReportCommand, read_run, report
+
+SKILLS = ["purple_circle", "beige_square"]
+GRID = np.linspace(0.0, 1.0, 11)  # the first skill's weight of each of the 11 arms
+MU = 0.4 - 2.0 * (GRID - 0.5) ** 2  # the oracle's mean reward of each arm
+ITERATIONS = 50
+KILLED_AT = 37
+SETTINGS = {  # name: bandit and params; each is run with seeds 0, 1, 2
+    "ucb-a1": ("ucb", {"alpha": 1.0, "arms": None, "n_skills": 2, "ties": "random"}),
+    "ucb-a2": ("ucb", {"alpha": 2.0, "arms": None, "n_skills": 2, "ties": "random"}),
+    "hoo": ("hoo", {"v1": 1.0, "rho": 0.5}),
+    "zooming": ("zooming", {"horizon": 50}),
+    "linucb": ("linucb", {"alpha": 1.0}),  # contextual: no oracle curve, a context per iteration
+}
+SEEDS = (0, 1, 2)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def synthetic(setting: str, seed: int) -> dict[str, np.ndarray]:
+    """A run's series, made up but deterministic: arms drawn at random, rewards around mu."""
+    rng = np.random.default_rng([zlib.crc32(setting.encode()), seed])
+    arm = rng.integers(0, len(GRID), ITERATIONS)
+    reward = MU[arm] + rng.normal(0.0, 0.1, ITERATIONS)
+    return {
+        "arm": arm,
+        "reward": reward,
+        "mean_reward": np.cumsum(reward) / np.arange(1, ITERATIONS + 1),
+        "regret": np.cumsum(MU.max() - MU[arm]),
+        "estimate": rng.uniform(0.3, 0.7, ITERATIONS),
+    }
+
+
+def config(setting: str, seed: int) -> dict:
+    """A run's /config, as `lab run` writes it."""
+    bandit, params = SETTINGS[setting]
+    config = {
+        "name": f"{setting}-seed{seed}",
+        "bandit": bandit,
+        "params": params,
+        "seed": seed,
+        "preset": "paper-contextual" if bandit == "linucb" else "paper",
+        "skills": SKILLS,
+        "iterations": ITERATIONS,
+    }
+    if bandit != "linucb":
+        config["oracle"] = {
+            "w": GRID.tolist(),
+            "mu": MU.tolist(),
+            "best_weight": 0.5,
+            "best_mean_reward": float(MU.max()),
+        }
+    return config
+
+
+def write_run(path: str, setting: str, seed: int, hang_after: int | None = None) -> None:
+    """Record a synthetic run; with `hang_after`, stop there (flushed) and wait to be killed."""
+    rr.set_strict_mode(True)
+    bandit = SETTINGS[setting][0]
+    data = synthetic(setting, seed)
+    recording = RunRecording(path, config(setting, seed))
+    for t in range(ITERATIONS):
+        recording.at(t)
+        w, e = GRID[data["arm"][t]], data["estimate"][t]
+        recording.iteration(
+            np.array([w, 1 - w]),
+            data["reward"][t],
+            data["mean_reward"][t],
+            data["regret"][t],
+            np.array([e, 1 - e]),
+        )
+        if bandit in ("ucb", "linucb"):
+            counts = np.bincount(data["arm"][: t + 1], minlength=len(GRID))
+            recording.arms(counts, np.stack([GRID, 1 - GRID], axis=1))
+            if bandit == "linucb":
+                recording.context(np.full(100, t % 5, dtype=float))
+        elif bandit == "hoo":
+            recording.hoo_tree(
+                {
+                    "lo": np.array([[0.0], [0.0], [0.5]]),
+                    "hi": np.array([[1.0], [0.5], [1.0]]),
+                    "depth": np.array([0, 1, 1]),
+                    "count": np.array([t + 1, t // 2, t - t // 2]),
+                    "mean": np.array([0.1, np.nan, 0.3]),
+                    "U": np.array([1.0, np.inf, 2.0]),
+                    "B": np.array([1.0, np.inf, 2.0]),
+                }
+            )
+        else:
+            recording.zooming_arms(
+                {
+                    "points": np.array([[w], [e]]),
+                    "means": np.array([0.2, np.nan]),
+                    "radii": np.array([0.1, 0.2]),
+                    "counts": np.array([t + 1, 0]),
+                }
+            )
+        recording.flush()
+        if t + 1 == hang_after:
+            print("flushed", flush=True)
+            time.sleep(120)
+    recording.close()
+
+
+def write_killed_run(path: Path) -> None:
+    """A real killed run: a process records KILLED_AT iterations, then is SIGKILLed."""
+    code = f"from test_report import write_run; write_run({str(path)!r}, 'ucb-a1', 3, {KILLED_AT})"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=env)
+    try:
+        assert child.stdout.readline() == b"flushed\n"
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+
+
+def expected(setting: str, series: str, killed: bool) -> str:
+    """`mean ± std` across seeds of the series' last value, from the synthetic data."""
+    finals = [synthetic(setting, seed)[series][-1] for seed in SEEDS]
+    if killed:
+        finals.append(synthetic(setting, 3)[series][KILLED_AT - 1])
+    return f"{np.mean(finals):.3f} ± {np.std(finals):.3f}"
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory) -> Path:
+    """15 complete runs (5 settings x 3 seeds, some in a subdirectory), one killed, 4 bad files."""
+    folder = tmp_path_factory.mktemp("recordings")
+    (folder / "continuous").mkdir()
+    for setting in SETTINGS:
+        for seed in SEEDS:
+            sub = "continuous" if setting in ("hoo", "zooming") else ""
+            write_run(str(folder / sub / f"{setting}-{seed}.rrd"), setting, seed)
+    write_killed_run(folder / "ucb-a1-3-killed.rrd")
+    (folder / "garbage.rrd").write_bytes(b"not a recording " * 300)
+    whole = (folder / "continuous" / "zooming-0.rrd").read_bytes()
+    (folder / "truncated.rrd").write_bytes(whole[: len(whole) // 2])
+    foreign = rr.RecordingStream("someone-else", recording_id="foreign")
+    foreign.save(folder / "foreign.rrd")
+    foreign.log("/points", rr.Points2D([[0.0, 1.0]]))
+    foreign.flush()
+    foreign.disconnect()
+    RunRecording(folder / "empty-run.rrd", config("ucb-a1", 9)).close()
+    return folder
+
+
+@pytest.fixture(scope="module")
+def reported(recordings, tmp_path_factory) -> tuple[Path, str, str]:
+    """The report of all the recordings: its folder, stdout and stderr."""
+    out = tmp_path_factory.mktemp("report")
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        report(ReportCommand(paths=(str(recordings),), out=str(out)))
+    return out, stdout.getvalue(), stderr.getvalue()
+
+
+def table(markdown: str) -> dict[tuple[str, str], list[str]]:
+    """report.md's table rows, keyed by (bandit, params)."""
+    rows = [line.strip("|").split(" | ") for line in markdown.splitlines() if line.startswith("| ")]
+    header, *body = rows
+    assert header[0].strip() == "preset"
+    return {(row[1], row[2]): [cell.strip() for cell in row] for row in body}
+
+
+def test_read_run_gives_back_the_series_recorded(recordings):
+    run = read_run(recordings / "ucb-a2-1.rrd")
+    data = synthetic("ucb-a2", 1)
+    assert run.config["name"] == "ucb-a2-seed1" and run.config["params"] == SETTINGS["ucb-a2"][1]
+    assert np.array_equal(run.iteration, np.arange(ITERATIONS))
+    for series in ("reward", "mean_reward", "regret", "estimate"):
+        np.testing.assert_allclose(getattr(run, series), data[series], rtol=0, atol=1e-12)
+    assert np.array_equal(run.arm_counts, np.bincount(data["arm"], minlength=len(GRID)))
+    assert (run.done, run.planned) == (ITERATIONS, ITERATIONS)
+    assert read_run(recordings / "continuous" / "hoo-0.rrd").arm_counts is None
+
+
+def test_a_killed_run_reads_up_to_its_last_flushed_iteration(recordings):
+    path = recordings / "ucb-a1-3-killed.rrd"
+    with pytest.warns(Warning, match="no footer"), pytest.raises(RuntimeError, match="footer"):
+        RrdReader(path).store()  # really killed: the file has no footer
+    run = read_run(path)
+    assert (run.done, run.planned) == (KILLED_AT, ITERATIONS)
+    data = synthetic("ucb-a1", 3)
+    np.testing.assert_allclose(run.mean_reward, data["mean_reward"][:KILLED_AT], atol=1e-12)
+    assert np.array_equal(run.arm_counts, np.bincount(data["arm"][:KILLED_AT], minlength=11))
+
+
+def test_the_table_has_a_row_per_setting_with_the_numbers_of_the_runs(reported):
+    out, stdout, _ = reported
+    rows = table((out / "report.md").read_text())
+    settings = {  # the rows expected, in order: presets, then the paper's bandit order
+        ("ucb", "alpha=1, n_skills=2, ties=random"): "ucb-a1",
+        ("ucb", "alpha=2, n_skills=2, ties=random"): "ucb-a2",
+        ("zooming", "horizon=50"): "zooming",
+        ("hoo", "rho=0.5, v1=1"): "hoo",
+        ("linucb", "alpha=1"): "linucb",
+    }
+    assert list(rows) == list(settings)
+    for (bandit, params), row in rows.items():
+        setting = settings[bandit, params]
+        killed = setting == "ucb-a1"
+        assert row[0] == ("paper-contextual" if bandit == "linucb" else "paper")
+        assert row[3] == ("4 (0-3)" if killed else "3 (0-2)")
+        assert row[4] == ("50 (seed 3 stopped at 37/50)" if killed else "50")
+        assert row[5] == expected(setting, "mean_reward", killed=killed)
+        assert row[6] == expected(setting, "regret", killed=killed)
+        assert row[7] == expected(setting, "estimate", killed=killed)
+        assert row[8] == ("—" if bandit == "linucb" else "0.500")
+    assert stdout == f"report of 16 runs in 5 settings: {out / 'report.md'}\n"
+
+
+def test_each_bad_file_is_one_line_on_stderr_and_named_in_the_report(reported, recordings):
+    out, _, stderr = reported
+    lines = stderr.splitlines()
+    assert len(lines) == 4
+    assert lines[:3] == [
+        f"skipped {recordings / 'empty-run.rrd'}: no iterations recorded (stopped at 0/50)",
+        f"skipped {recordings / 'foreign.rrd'}: no /config (not a lab run's recording)",
+        f"skipped {recordings / 'garbage.rrd'}: "
+        'Not an RRD file: expected FourCC header "RRF2", got "not "',
+    ]
+    truncated = recordings / "truncated.rrd"
+    assert lines[3].startswith(f"skipped {truncated}: truncated mid-message (")
+    assert "exceeds file size" in lines[3] and "rerun rrd optimize --continue-on-error" in lines[3]
+    markdown = (out / "report.md").read_text()
+    assert markdown.count("\n- ") == 4 and str(truncated) in markdown
+
+
+def test_figures_are_valid_pngs_embedded_in_the_report(reported):
+    out, _, _ = reported
+    markdown = (out / "report.md").read_text()
+    for name in ("mean_reward.png", "arms.png", "estimates.png", "regret.png"):
+        data = (out / name).read_bytes()
+        assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 10_000, name
+        pixels = imread(out / name)
+        assert pixels.shape[0] > 200 and pixels.shape[1] > 400 and pixels.std() > 0.05, name
+        assert f"]({name})" in markdown
+
+
+def test_without_continuous_bandits_there_is_no_estimates_figure(recordings, tmp_path, capsys):
+    (tmp_path / "estimates.png").write_bytes(b"stale")
+    report(ReportCommand(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path)))
+    assert not (tmp_path / "estimates.png").exists()
+    assert {p.name for p in tmp_path.iterdir()} == {
+        "mean_reward.png",
+        "arms.png",
+        "regret.png",
+        "report.md",
+    }
+    rows = table((tmp_path / "report.md").read_text())
+    assert rows[("ucb", "alpha=2, n_skills=2, ties=random")][3:5] == ["1 (0)", "50"]
+    assert capsys.readouterr().err == ""
+
+
+def test_nothing_readable_is_a_clear_error(recordings, tmp_path, capsys):
+    with pytest.raises(ValueError, match=f"no .rrd files in {tmp_path}"):
+        report(ReportCommand(paths=(str(tmp_path),), out=str(tmp_path / "out")))
+    with pytest.raises(ValueError, match="none of the 1 recordings in .*garbage.rrd could be read"):
+        report(ReportCommand(paths=(str(recordings / "garbage.rrd"),), out=str(tmp_path)))
+    assert capsys.readouterr().err.count("\n") == 1
+    with pytest.raises(FileNotFoundError, match="no such recording file or directory: nowhere"):
+        report(ReportCommand(paths=("nowhere",), out=str(tmp_path)))
