@@ -44,8 +44,6 @@ class TrainCommand:
     """entropy temperature"""
     updates_per_step: float = skills.TrainSettings.updates_per_step
     """gradient updates per batched env step"""
-    learning_rate_end: float = skills.TrainSettings.learning_rate_end
-    """Adam step size at the end of training (linear decay from 1e-3)"""
     threads: int = skills.TrainSettings.threads
     """torch threads (1 is robust on a busy machine)"""
     eval_layouts: int = 1000
@@ -79,7 +77,6 @@ def train(command: TrainCommand) -> None:
         envs=command.envs,
         tau=command.tau,
         updates_per_step=command.updates_per_step,
-        learning_rate_end=command.learning_rate_end,
         threads=command.threads,
     )
     task = "|".join(parse_task(command.task))

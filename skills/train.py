@@ -53,17 +53,15 @@ class TrainSettings:
     gamma: float = 1.0
     """discount; 1 makes Eq. 9 composition exact"""
     learning_rate: float = 1e-3
-    """Adam step size at the first update"""
-    learning_rate_end: float = 1e-4
-    """Adam step size at the last step (it falls linearly): late noise in Q flips greedy actions"""
+    """Adam step size"""
     batch_size: int = 128
     """transitions per update"""
     buffer_size: int = 1_000_000
     """transitions the replay memory keeps"""
     learning_starts: int = 10_000
     """environment steps taken before the first update"""
-    updates_per_step: float = 1.0
-    """updates per batched env step (fractions accumulate)"""
+    updates_per_step: float = 2.0
+    """updates per batched env step (fractions accumulate); 1 left a few greedy loops"""
     target_update: int = 200
     """updates between copies of the online network into the target network"""
     epsilon_start: float = 1.0
@@ -89,13 +87,6 @@ class TrainSettings:
         for name in ("epsilon_start", "epsilon_end", "epsilon_fraction"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
-
-    def step_size(self, step: int) -> float:
-        """The learning rate after `step` environment steps."""
-        progress = min(
-            max(step - self.learning_starts, 0) / max(self.steps - self.learning_starts, 1), 1.0
-        )
-        return self.learning_rate + progress * (self.learning_rate_end - self.learning_rate)
 
     def epsilon(self, step: int) -> float:
         decay = max(self.epsilon_fraction * self.steps, 1.0)
@@ -192,8 +183,6 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
         bar.update(settings.envs)
 
         if step >= settings.learning_starts:
-            for group in optimiser.param_groups:
-                group["lr"] = settings.step_size(step)
             credit += settings.updates_per_step
             while credit >= 1:
                 credit -= 1
