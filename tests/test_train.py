@@ -60,6 +60,7 @@ def test_replay_keeps_the_newest_transitions_when_full():
 
 def short_settings(**changes) -> skills.TrainSettings:
     base = {"steps": 2_000, "envs": 16, "learning_starts": 1_000, "buffer_size": 10_000}
+    base.update(updates_per_step=1.0)
     return skills.TrainSettings(**{**base, **changes})
 
 
