@@ -90,8 +90,8 @@ def test_bad_training_settings_are_refused():
 def test_a_short_training_learns_to_collect_better_than_random():
     """About 30 s of soft DQN on "collect any object" beats a random policy clearly.
 
-    A random policy wanders about 40 steps before its first pickup (mean return near -3.5 with
-    a 100-step limit); the optimal one walks 1.6 moves on average (return about 0.84).
+    Measured on these 300 layouts with a 100-step limit: the random policy takes 58 steps on
+    average (mean return -5.0), the trained one 18 (-0.85); the test asks for a 2.0 margin.
     """
     settings = short_settings(
         steps=40_000, envs=32, learning_starts=2_000, target_update=50, epsilon_fraction=0.5
