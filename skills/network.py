@@ -27,9 +27,8 @@ class Architecture:
     """pixels cropped from every side before the cell grid starts"""
     cell: int = 8
     """pixels per cell, the first convolution's kernel and stride"""
-    channels: tuple[int, int] = (16, 16)
-    """output channels of the cell convolution and of the 3 x 3 convolution (16, 32 learned no
-    better here and trained 1.75x slower)"""
+    channels: tuple[int, int] = (16, 32)
+    """output channels of the cell convolution and of the 3 x 3 convolution"""
     hidden: int = 128
     """width of the hidden linear layer"""
     actions: int = 5
