@@ -92,7 +92,11 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
 
 def parser() -> argparse.ArgumentParser:
     """The whole command line."""
-    top = _Parser(prog="lab", description=__doc__.splitlines()[0])
+    top = _Parser(
+        prog="lab",
+        description="The composition lab: entropy-regularised skills composed by Eq. 9, "
+        "their weights learned by bandits, every run recorded for Rerun.",
+    )
     commands = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
     for name, (settings, job) in COMMANDS.items():

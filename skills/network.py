@@ -28,7 +28,8 @@ class Architecture:
     cell: int = 8
     """pixels per cell, the first convolution's kernel and stride"""
     channels: tuple[int, int] = (16, 32)
-    """output channels of the cell convolution and of the 3 x 3 convolution"""
+    """output channels of the cell convolution and of the 3 x 3 convolution ((16, 16) trained
+    1.7x faster, but its purple-circle skill looped on 1 of 1,000 unseen layouts)"""
     hidden: int = 128
     """width of the hidden linear layer"""
     actions: int = 5
