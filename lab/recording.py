@@ -17,9 +17,8 @@ episodes). Entities:
                               abscissa w, each arm's first weight
     /bandit/context           BarChart: the context x_t (contextual presets)
     /bandit/hoo/tree          Boxes2D: HOO's nodes, interval [lo, hi) of w by depth, coloured by
-                              mean; AnyValues count, mean, u_value, b_value per node (`lab run`
-                              logs it each of the first 100 iterations, then every 10th: a
-                              snapshot of a 1,000-node tree is ~40 kB)
+                              mean; AnyValues count, mean, u_value, b_value per node; the whole
+                              tree after every expansion (one node per iteration)
     /bandit/zooming/arms      Points2D: Zooming's active arms (w, mean) with radii; AnyValues count
     /env/frame                Image: the 84x84 RGB frame (episodes that carry frames)
     /env/action               TextLog: the action taken

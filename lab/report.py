@@ -1,6 +1,6 @@
 """`lab report`: the paper's figures and a table from run recordings (.rrd), offline.
 
-    lab report [--paths FILE_OR_DIR ...] [--out DIR]
+    lab report [FILE_OR_DIR ...] [--out DIR]
 
 Each recording is read with rerun's chunk reader (no viewer, no network): its /config and the
 bandit's series only, never images. Runs are grouped into settings (preset, bandit, params);
@@ -14,15 +14,20 @@ their seeds are the replicates. DIR receives:
     report.md         a table per setting and the figures
 
 The std is across seeds (numpy's, ddof 0). A killed run's file (no footer) is reported up to its
-last recorded iteration and marked "stopped at k/N". A file that cannot be read, or is not a
-run's recording, prints one line to stderr ("skipped PATH: why") and the others are reported.
+last recorded iteration and marked "stopped at k/N"; one cut mid-message, which the reader
+refuses whole, is read from a copy of what precedes the cut (`rerun rrd optimize
+--continue-on-error`). A file that cannot be read, or is not a run's recording, prints one line
+to stderr ("skipped PATH: why") and the others are reported.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
 import sys
+import tempfile
 import textwrap
 import warnings
 from collections import Counter, defaultdict
@@ -39,6 +44,7 @@ from rerun.chunk import RrdReader
 
 import bandits
 from bandits.arms import weight_grid
+from lab.replay import rerun_binary
 
 ENTITIES = [
     "/config",
@@ -169,12 +175,17 @@ def read_run(path: str | Path) -> Run:
     if not path.is_file():
         raise FileNotFoundError(f"no such recording file: {path}")
     try:
-        with warnings.catch_warnings():
-            # A killed run's file has no footer; the stream reads it all the same.
-            warnings.filterwarnings("ignore", message="RRD file has no footer")
-            store = RrdReader(path).stream().filter(content=ENTITIES).collect()
+        store = read_entities(path)
     except (RuntimeError, ValueError) as error:
-        raise ValueError(f"{path}: {unreadable_reason(path, error)}") from None
+        if "exceeds file size" not in str(error):
+            raise ValueError(f"{path}: {unreadable_reason(path, error)}") from None
+        # Killed mid-write: the reader refuses the whole file, so read a copy of what precedes
+        # the cut, as `rerun rrd optimize --continue-on-error` rewrites it.
+        with tempfile.TemporaryDirectory() as scratch:
+            try:
+                store = read_entities(recover_prefix(path, Path(scratch)))
+            except (RuntimeError, ValueError, subprocess.CalledProcessError):
+                raise ValueError(f"{path}: {unreadable_reason(path, error)}") from None
     batches: dict[str, list[pa.RecordBatch]] = defaultdict(list)
     for chunk in store.stream():
         batch = chunk.to_record_batch()
@@ -190,6 +201,36 @@ def read_run(path: str | Path) -> Run:
     reward, mean_reward, regret = (on(iteration, *series) for series in required)
     estimate = on(iteration, *scalars(batches[f"/bandit/estimate/{config['skills'][0]}"]))
     return Run(path, config, iteration, reward, mean_reward, regret, estimate, arms(batches))
+
+
+def read_entities(path: Path):
+    """The chunks of the entities a report needs, from a file with or without a footer."""
+    with warnings.catch_warnings():
+        # A killed run's file has no footer; the stream reads it all the same.
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        return RrdReader(path).stream().filter(content=ENTITIES).collect()
+
+
+def recover_prefix(path: Path, scratch: Path) -> Path:
+    """A clean copy of what precedes a cut in `path` (a run killed mid-write)."""
+    fixed = scratch / "recovered.rrd"
+    env = {**os.environ, "XDG_CONFIG_HOME": str(scratch), "XDG_DATA_HOME": str(scratch)}
+    subprocess.run(
+        [
+            str(rerun_binary()),
+            "rrd",
+            "optimize",
+            "--continue-on-error",
+            str(path),
+            "-o",
+            str(fixed),
+        ],
+        check=True,
+        capture_output=True,
+        env=env,
+        timeout=120,
+    )
+    return fixed
 
 
 def unreadable_reason(path: Path, error: Exception) -> str:

@@ -225,7 +225,7 @@ class Runs:
         info = bandit.info(x)
         if "counts" in info and bandit.name not in ("zooming",):
             recording.arms(info["counts"], info["arms"])
-        if bandit.name == "hoo" and (self.t < 100 or self.t % 10 == 0):
+        if bandit.name == "hoo":
             recording.hoo_tree(info)
         if bandit.name == "zooming":
             recording.zooming_arms(info)

@@ -154,7 +154,7 @@ def recordings(tmp_path_factory) -> Path:
     write_killed_run(folder / "ucb-a1-3-killed.rrd")
     (folder / "garbage.rrd").write_bytes(b"not a recording " * 300)
     whole = (folder / "continuous" / "zooming-0.rrd").read_bytes()
-    (folder / "truncated.rrd").write_bytes(whole[: len(whole) // 2])
+    (folder / "truncated.rrd").write_bytes(whole[:300])  # cut inside /config: nothing to recover
     foreign = rr.RecordingStream("someone-else", recording_id="foreign")
     foreign.save(folder / "foreign.rrd")
     foreign.log("/points", rr.Points2D([[0.0, 1.0]]))
@@ -280,3 +280,15 @@ def test_nothing_readable_is_a_clear_error(recordings, tmp_path, capsys):
     assert capsys.readouterr().err.count("\n") == 1
     with pytest.raises(FileNotFoundError, match="no such recording file or directory: nowhere"):
         report(ReportCommand(paths=("nowhere",), out=str(tmp_path)))
+
+
+def test_a_file_cut_mid_message_is_read_up_to_the_cut(recordings, tmp_path):
+    whole = (recordings / "continuous" / "hoo-0.rrd").read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(whole[: int(len(whole) * 0.6)])
+    with pytest.raises(RuntimeError, match="exceeds file size"):
+        RrdReader(cut).stream().collect()
+    run = read_run(cut)
+    complete = read_run(recordings / "continuous" / "hoo-0.rrd")
+    assert 0 < run.done < complete.done
+    np.testing.assert_array_equal(run.reward, complete.reward[: run.done])

@@ -15,6 +15,7 @@ from rerun.chunk import RrdReader
 
 from lab.evaluate import play_greedy
 from lab.preferences import Preference
+from lab.report import read_run
 from lab.run import Runs, RunSpec, load_source
 from lab.truth import Truth
 from skills import compose
@@ -128,7 +129,7 @@ def wait_for_rows(path, entity, n, timeout=90.0):
             try:
                 if rows(path, entity) >= n:
                     return
-            except (OSError, ValueError):
+            except (OSError, ValueError, RuntimeError):  # read while being written
                 pass
         time.sleep(0.5)
     raise AssertionError(f"{path} never held {n} rows of {entity}")
@@ -139,9 +140,9 @@ def test_a_killed_run_leaves_a_file_readable_to_its_last_iteration(tmp_path):
     wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 5)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
-    rewards = scalars(tmp_path / "run.rrd", "/bandit/reward")
-    regret = scalars(tmp_path / "run.rrd", "/bandit/regret")
-    assert len(rewards) >= 5 and abs(len(regret) - len(rewards)) <= 1
+    run = read_run(tmp_path / "run.rrd")  # a cut mid-message is read up to the cut
+    assert run.done >= 5 and run.done == len(run.reward) == len(run.regret)
+    assert run.config["bandit"] == "hoo"
 
 
 def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
