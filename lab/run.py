@@ -164,7 +164,8 @@ class Runs:
             w = weights[:, i]
             bandit.update(w, float(returns[i]), x)
             cost = self.preferences[i].step_cost
-            best = self.truth.best(values[i], cost)[1]
+            oracle = self.configs[i].get("oracle")  # context-free: the best is known already
+            best = oracle["best_mean_reward"] if oracle else self.truth.best(values[i], cost)[1]
             self.regret[i] += best - self.truth.mean_return(w[0], values[i], cost)
             self.rewards[i].append(float(returns[i]))
             if self.recordings[i]:
