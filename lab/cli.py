@@ -22,10 +22,11 @@ import typing
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from lab import demo, replay, report, run, train
+from lab import demo, replay, report, run, sweep, train
 
 COMMANDS: dict[str, tuple[type, Callable[[Any], None]]] = {
     "run": (run.RunCommand, run.run),
+    "sweep": (sweep.SweepCommand, sweep.sweep),
     "replay": (replay.ReplayCommand, replay.replay),
     "report": (report.ReportCommand, report.report),
     "train": (train.TrainCommand, train.train),

@@ -100,6 +100,17 @@ class CollectVectorEnv(VectorEnv):
         """The current layouts, uint8 [N, 7]: each game's agent cell, then its objects' cells."""
         return self._games.layouts.astype(np.uint8)
 
+    def rng_states(self) -> list[dict[str, Any]]:
+        """Each game's generator state (plain JSON), for checkpoints."""
+        return [rng.bit_generator.state for rng in self._rngs]
+
+    def set_rng_states(self, states: list[dict[str, Any]]) -> None:
+        """Restore the generators saved by `rng_states`: the next layouts are the same again."""
+        if len(states) != self.num_envs:
+            raise ValueError(f"{len(states)} generator states for {self.num_envs} games")
+        for rng, state in zip(self._rngs, states, strict=True):
+            rng.bit_generator.state = state
+
     @staticmethod
     def draw(states: np.ndarray) -> np.ndarray:
         """The frames [M, 84, 84, 3] of compact states [M, 7], exactly as observed."""

@@ -18,27 +18,36 @@ episodes). Entities:
     /bandit/context           BarChart: the context x_t (contextual presets)
     /bandit/hoo/tree          Boxes2D: HOO's nodes, interval [lo, hi) of w by depth, coloured by
                               mean; AnyValues count, mean, u_value, b_value per node; the whole
-                              tree after every expansion (one node per iteration)
+                              tree after the expansion of each iteration that records frames
     /bandit/zooming/arms      Points2D: Zooming's active arms (w, mean) with radii; AnyValues count
     /env/frame                Image: the 84x84 RGB frame (episodes that carry frames)
     /env/action               TextLog: the action taken
     /q/<skill>, /q/composed   Image: the layout's value map, max_a Q of every cell (walls black)
 
 A recording is flushed after every iteration, so a killed run leaves a file readable up to
-its last finished iteration.
+its last finished iteration; `read_chunks` reads such a file back, even one cut mid-message. A
+run resumed from a checkpoint taken before iteration t rewrites its file with what it held
+before t and goes on from there (`RunRecording(..., keep_before=t)`).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.chunk import Chunk, RrdReader
 
 from lab.game import ACTION_NAMES, FREE_CELLS, SIZE
+from lab.replay import rerun_binary
 
 APP_ID = "composition-lab"
 MAP_SCALE = 8  # each cell of a value map is drawn as MAP_SCALE x MAP_SCALE pixels
@@ -85,14 +94,83 @@ def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blue
     )
 
 
-class RunRecording:
-    """Writes one run to one .rrd file; every method logs at the current iteration."""
+def read_chunks(path: str | Path, content: list[str] | None = None) -> list[Chunk]:
+    """The chunks of a recording (of the entities `content` names), with or without a footer.
 
-    def __init__(self, path: str | Path, config: dict[str, Any]) -> None:
+    A file cut mid-message (a run killed while writing) is refused whole by the reader; what
+    precedes the cut is then read from a copy that `rerun rrd optimize --continue-on-error`
+    writes. Raises the reader's error when even that fails.
+    """
+    path = Path(path)
+    try:
+        return _read_chunks(path, content)
+    except (RuntimeError, ValueError) as error:
+        if "exceeds file size" not in str(error):
+            raise
+        with tempfile.TemporaryDirectory() as scratch:
+            try:
+                return _read_chunks(_recovered_prefix(path, Path(scratch)), content)
+            except (RuntimeError, ValueError, subprocess.CalledProcessError):
+                raise error from None
+
+
+def _read_chunks(path: Path, content: list[str] | None) -> list[Chunk]:
+    with warnings.catch_warnings():
+        # A killed run's file has no footer; the stream reads it all the same.
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        stream = RrdReader(path).stream()
+        if content is not None:
+            stream = stream.filter(content=content)
+        return list(stream.collect().stream())
+
+
+def _recovered_prefix(path: Path, scratch: Path) -> Path:
+    fixed = scratch / "recovered.rrd"
+    env = {**os.environ, "XDG_CONFIG_HOME": str(scratch), "XDG_DATA_HOME": str(scratch)}
+    command = [str(rerun_binary()), "rrd", "optimize", "--continue-on-error", str(path)]
+    subprocess.run(
+        [*command, "-o", str(fixed)], check=True, capture_output=True, env=env, timeout=120
+    )
+    return fixed
+
+
+def _before(chunk: Chunk, iteration: int) -> list[Chunk]:
+    """The rows of a temporal chunk logged before `iteration`."""
+    batch = chunk.to_record_batch()
+    kept = batch.filter(pc.less(batch.column("iteration"), iteration))
+    return Chunk.from_record_batch(kept) if kept.num_rows else []
+
+
+class RunRecording:
+    """Writes one run to one .rrd file; every method logs at the current iteration.
+
+    With `keep_before=t`, an existing file at `path` is rewritten with what it recorded before
+    iteration t (a resumed run), instead of being started afresh. `batched` holds what is logged
+    in memory until `flush()` (a sweep flushes at its checkpoints): fewer, larger chunks make a
+    file several times smaller than chunks flushed every iteration.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        config: dict[str, Any],
+        keep_before: int | None = None,
+        batched: bool = False,
+    ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        kept = []
+        if keep_before is not None and self.path.exists():
+            for chunk in read_chunks(self.path):
+                if not chunk.is_static and "iteration" in chunk.timeline_names:
+                    kept += _before(chunk, keep_before)
         self.skills: list[str] = list(config["skills"])
-        self.stream = rr.RecordingStream(APP_ID, recording_id=config["name"])
+        batcher = (
+            rr.ChunkBatcherConfig(flush_tick=3600.0, flush_num_bytes=64 << 20) if batched else None
+        )
+        self.stream = rr.RecordingStream(
+            APP_ID, recording_id=config["name"], batcher_config=batcher
+        )
         contextual = config["preset"].endswith("contextual")
         self.stream.save(
             self.path, default_blueprint=blueprint(self.skills, contextual, config["bandit"])
@@ -108,6 +186,8 @@ class RunRecording:
         }
         for entity, name in styles.items():
             self.stream.log(entity, rr.SeriesLines(names=name), static=True)
+        if kept:
+            rr.send_chunks(kept, recording=self.stream)
         self.step = 0
 
     def at(self, iteration: int) -> None:

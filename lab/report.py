@@ -6,8 +6,13 @@ Each recording is read with rerun's chunk reader (no viewer, no network): its /c
 bandit's series only, never images. Runs are grouped into settings (preset, bandit, params);
 their seeds are the replicates. DIR receives:
 
-    mean_reward.png   running mean reward, mean ± std across seeds (a panel per bandit and preset)
+    bandits.png       each bandit at its best setting (highest final mean reward), running mean
+                      reward, mean ± std across seeds: context-free ones in one panel (the
+                      paper's Figure 2), contextual ones in another (Figure 3)
+    mean_reward.png   running mean reward of every setting, mean ± std across seeds (a panel
+                      per bandit and preset: the paper's Figures 5 to 7)
     arms.png          final arm-selection counts of finite and contextual bandits, mean ± std
+                      (the paper's Figure 4)
     estimates.png     HOO's and Zooming's best-weight estimate over iterations, mean ± std, with
                       the oracle's best weight
     regret.png        cumulative regret, mean ± std across seeds (a panel per bandit and preset)
@@ -24,12 +29,8 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
 import sys
-import tempfile
 import textwrap
-import warnings
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,11 +41,10 @@ import pyarrow as pa
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from rerun.chunk import RrdReader
 
 import bandits
 from bandits.arms import weight_grid
-from lab.replay import rerun_binary
+from lab.recording import read_chunks
 
 ENTITIES = [
     "/config",
@@ -57,7 +57,22 @@ ENTITIES = [
 """What `read_run` reads of a recording."""
 CONFIG_KEYS = ("name", "bandit", "params", "seed", "preset", "skills", "iterations")
 """The /config keys a run's recording must have."""
-FIGURES = ("mean_reward.png", "arms.png", "estimates.png", "regret.png")
+FIGURES = ("bandits.png", "mean_reward.png", "arms.png", "estimates.png", "regret.png")
+COMPARISONS = {
+    "paper": "context-free bandits at their best settings (Figure 2)",
+    "paper-contextual": "contextual bandits at their best settings (Figure 3)",
+}
+"""The title of each preset's panel of bandits.png."""
+STRUCTURAL = (
+    "n_skills",
+    "arms",
+    "ties",
+    "max_depth",
+    "min_radius",
+    "context_dim",
+    "l2_lambda",
+)
+"""Params that figures leave unnamed while they hold the bandit's default (or one it derives)."""
 PANEL_COLUMNS = 3
 LEGEND_WIDTH = 40  # characters a line of a legend entry
 
@@ -104,9 +119,29 @@ class Setting:
     runs: tuple[Run, ...]
 
     @property
+    def shown_params(self) -> dict[str, Any]:
+        """The params figures name: all but structural ones left at (or derived by) default."""
+        defaults = bandits.defaults(self.bandit)
+        return {
+            key: value
+            for key, value in self.params.items()
+            if key not in STRUCTURAL or defaults.get(key) not in (None, value)
+        }
+
+    @property
     def label(self) -> str:
         """The bandit and its params, as figures name the setting."""
-        return f"{self.bandit} {params_text(self.params)}"
+        return f"{self.bandit} {params_text(self.shown_params)}"
+
+    def regret_rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each run's regret per iteration over its first and its last tenth of iterations."""
+        first, last = [], []
+        for run in self.runs:
+            k = max(1, run.done // 10)
+            first.append(run.regret[k - 1] / k)
+            before = run.regret[-1 - k] if run.done > k else 0.0
+            last.append((run.regret[-1] - before) / k)
+        return np.array(first), np.array(last)
 
     def final(self, series: str) -> np.ndarray:
         """Each run's last recorded value of a series."""
@@ -175,19 +210,11 @@ def read_run(path: str | Path) -> Run:
     if not path.is_file():
         raise FileNotFoundError(f"no such recording file: {path}")
     try:
-        store = read_entities(path)
+        chunks = read_chunks(path, ENTITIES)
     except (RuntimeError, ValueError) as error:
-        if "exceeds file size" not in str(error):
-            raise ValueError(f"{path}: {unreadable_reason(path, error)}") from None
-        # Killed mid-write: the reader refuses the whole file, so read a copy of what precedes
-        # the cut, as `rerun rrd optimize --continue-on-error` rewrites it.
-        with tempfile.TemporaryDirectory() as scratch:
-            try:
-                store = read_entities(recover_prefix(path, Path(scratch)))
-            except (RuntimeError, ValueError, subprocess.CalledProcessError):
-                raise ValueError(f"{path}: {unreadable_reason(path, error)}") from None
+        raise ValueError(f"{path}: {unreadable_reason(path, error)}") from None
     batches: dict[str, list[pa.RecordBatch]] = defaultdict(list)
-    for chunk in store.stream():
+    for chunk in chunks:
         batch = chunk.to_record_batch()
         if chunk.entity_path == "/config" or "iteration" in batch.schema.names:
             batches[chunk.entity_path].append(batch)
@@ -201,36 +228,6 @@ def read_run(path: str | Path) -> Run:
     reward, mean_reward, regret = (on(iteration, *series) for series in required)
     estimate = on(iteration, *scalars(batches[f"/bandit/estimate/{config['skills'][0]}"]))
     return Run(path, config, iteration, reward, mean_reward, regret, estimate, arms(batches))
-
-
-def read_entities(path: Path):
-    """The chunks of the entities a report needs, from a file with or without a footer."""
-    with warnings.catch_warnings():
-        # A killed run's file has no footer; the stream reads it all the same.
-        warnings.filterwarnings("ignore", message="RRD file has no footer")
-        return RrdReader(path).stream().filter(content=ENTITIES).collect()
-
-
-def recover_prefix(path: Path, scratch: Path) -> Path:
-    """A clean copy of what precedes a cut in `path` (a run killed mid-write)."""
-    fixed = scratch / "recovered.rrd"
-    env = {**os.environ, "XDG_CONFIG_HOME": str(scratch), "XDG_DATA_HOME": str(scratch)}
-    subprocess.run(
-        [
-            str(rerun_binary()),
-            "rrd",
-            "optimize",
-            "--continue-on-error",
-            str(path),
-            "-o",
-            str(fixed),
-        ],
-        check=True,
-        capture_output=True,
-        env=env,
-        timeout=120,
-    )
-    return fixed
 
 
 def unreadable_reason(path: Path, error: Exception) -> str:
@@ -375,19 +372,21 @@ def markdown(settings: list[Setting], figures: dict[str, str], skipped: list[str
         " of each run's last recorded iteration; w is the first skill's weight.",
         "",
         "| preset | bandit | params | seeds | iterations | final mean reward"
-        " | final cumulative regret | final best-w estimate | oracle best w |",
-        "|---|---|---|---|---|---|---|---|---|",
+        " | final cumulative regret | regret per iteration, first tenth → last tenth"
+        " | final best-w estimate | oracle best w |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in settings:
         best = ", ".join(f"{w:.3f}" for w in oracle(s, "best_weight")) or "—"
         cells = [
             s.preset,
             s.bandit,
-            params_text(s.params),
+            params_text(s.shown_params),
             seeds_text([int(run.config["seed"]) for run in s.runs]),
             iterations_text(s),
             mean_std(s.final("mean_reward")),
             mean_std(s.final("regret")),
+            " → ".join(mean_std(rate) for rate in s.regret_rates()),
             mean_std(s.final("estimate")),
             best,
         ]
@@ -415,8 +414,11 @@ def write_figures(settings: list[Setting], out: Path) -> dict[str, str]:
 
     for name in FIGURES:
         (out / name).unlink(missing_ok=True)  # no stale figure from an earlier report
+    best = best_settings(settings)
+    compared = curves(best, "mean_reward", "running mean reward", "best_mean_reward", named=True)
+    save("bandits.png", "The bandits compared, each at its best setting", compared)
     reward = curves(panes, "mean_reward", "running mean reward", "best_mean_reward")
-    save("mean_reward.png", "Running mean reward", reward)
+    save("mean_reward.png", "Running mean reward of every setting", reward)
     if finite:
         save("arms.png", "Arm selections (final counts)", arm_bars(finite))
     if continuous:
@@ -424,6 +426,19 @@ def write_figures(settings: list[Setting], out: Path) -> dict[str, str]:
         save("estimates.png", "Best-weight estimates of HOO and Zooming", estimates)
     save("regret.png", "Cumulative regret", curves(panes, "regret", "cumulative regret", None))
     return written
+
+
+def best_settings(settings: list[Setting]) -> dict[str, list[Setting]]:
+    """Each bandit's setting of highest final mean reward (mean across seeds), by preset."""
+    best: dict[tuple[str, str], Setting] = {}
+    for s in settings:
+        held = best.get((s.preset, s.bandit))
+        if held is None or s.final("mean_reward").mean() > held.final("mean_reward").mean():
+            best[s.preset, s.bandit] = s
+    panes: dict[str, list[Setting]] = defaultdict(list)
+    for (preset, _), s in best.items():
+        panes[COMPARISONS.get(preset, f"{preset}: each bandit at its best setting")].append(s)
+    return panes
 
 
 def panels(n: int) -> tuple[Figure, list[Axes]]:
@@ -438,15 +453,23 @@ def panels(n: int) -> tuple[Figure, list[Axes]]:
 
 
 def curves(
-    panes: dict[str, list[Setting]], series: str, ylabel: str, oracle_key: str | None
+    panes: dict[str, list[Setting]],
+    series: str,
+    ylabel: str,
+    oracle_key: str | None,
+    named: bool = False,
 ) -> Figure:
-    """A panel per title: each setting's series, mean ± std across seeds, and the oracle's line."""
+    """A panel per title: each setting's series, mean ± std across seeds, and the oracle's line.
+
+    Legends give each setting's params, led by its bandit's name when `named`.
+    """
     figure, axes = panels(len(panes))
     for ax, (title, settings) in zip(axes, panes.items(), strict=True):
         for s in settings:
             iterations, matrix = s.stacked(series)
             mean, std = np.nanmean(matrix, axis=0), np.nanstd(matrix, axis=0)
-            label = textwrap.fill(f"{params_text(s.params)} ({seed_count(s)})", LEGEND_WIDTH)
+            text = f"{s.label if named else params_text(s.shown_params)} ({seed_count(s)})"
+            label = textwrap.fill(text, LEGEND_WIDTH)
             (line,) = ax.plot(iterations, mean, label=label)
             ax.fill_between(iterations, mean - std, mean + std, color=line.get_color(), alpha=0.2)
         lines = {v for s in settings for v in oracle(s, oracle_key)} if oracle_key else set()
@@ -475,7 +498,8 @@ def arm_bars(settings: list[Setting]) -> Figure:
         ax.bar(positions, matrix.mean(axis=0), yerr=matrix.std(axis=0), capsize=2)
         labels, xlabel = arm_labels(s)
         ax.set_xticks(positions, labels, rotation=90 if len(positions) > 12 else 0)
-        setting = textwrap.fill(f"{params_text(s.params)} ({seed_count(s)})", LEGEND_WIDTH + 10)
+        shown = f"{params_text(s.shown_params)} ({seed_count(s)})"
+        setting = textwrap.fill(shown, LEGEND_WIDTH + 10)
         ax.set_title(f"{s.bandit} ({s.preset})\n{setting}", fontsize="medium")
         ax.set(xlabel=xlabel, ylabel="selections")
     return figure

@@ -10,7 +10,10 @@
 each skill per step serve all of them, and each run's results are identical to running it alone
 with its seed (its bandit, contexts, layouts and action sampling each draw from generators of
 that run's own). The truth (`lab.truth.Truth`) gives each iteration's regret against the
-oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every iteration.
+oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every iteration (or
+every `flush_every`: a sweep flushes at its checkpoints).
+`state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes the runs
+exactly where they were (their recordings too).
 """
 
 from __future__ import annotations
@@ -89,9 +92,11 @@ class Runs:
         record_to: Callable[[RunSpec], Path | None] = lambda spec: None,
         frames: Callable[[int], bool] = lambda t: True,
         config: dict[str, Any] | None = None,
+        state: dict[str, Any] | None = None,
+        flush_every: int = 1,
     ) -> None:
         self.specs, self.source, self.truth = specs, source, truth
-        self.policy, self.frames = policy, frames
+        self.policy, self.frames, self.flush_every = policy, frames, flush_every
         self.bandits = [bandits.make(s.bandit, seed=s.seed, **s.params) for s in specs]
         self.preferences = [Preference(s.preset, s.seed) for s in specs]
         self.context_rngs = [np.random.default_rng([s.seed, 1]) for s in specs]
@@ -106,9 +111,15 @@ class Runs:
         self.last_weights = np.full((len(source.names), len(specs)), np.nan)
         self.configs = [{**self.run_config(i), **(config or {})} for i in range(len(specs))]
         self.recordings = []
+        keep = int(state["t"]) if state else None
         for spec, run_config in zip(specs, self.configs, strict=True):
             path = record_to(spec)
-            self.recordings.append(RunRecording(path, run_config) if path else None)
+            recording = (
+                RunRecording(path, run_config, keep, batched=flush_every > 1) if path else None
+            )
+            self.recordings.append(recording)
+        if state:
+            self._restore(state)
 
     def run_config(self, i: int) -> dict[str, Any]:
         """The configuration of run i, as its recording stores it."""
@@ -160,6 +171,7 @@ class Runs:
         collected, steps = self._play(weights, recorded)
         values = np.stack([p.values(x) for p, x in zip(self.preferences, contexts, strict=True)])
         returns = episode_returns(values, collected, steps, self.preferences[0].step_cost)
+        self.truth.prepare(weights[0])
         for i, (bandit, x) in enumerate(zip(self.bandits, contexts, strict=True)):
             w = weights[:, i]
             bandit.update(w, float(returns[i]), x)
@@ -226,7 +238,7 @@ class Runs:
         info = bandit.info(x)
         if "counts" in info and bandit.name not in ("zooming",):
             recording.arms(info["counts"], info["arms"])
-        if bandit.name == "hoo":
+        if bandit.name == "hoo" and self.frames(self.t):
             recording.hoo_tree(info)
         if bandit.name == "zooming":
             recording.zooming_arms(info)
@@ -236,7 +248,48 @@ class Runs:
             recording.oracle_curve(
                 GRID, self.truth.curve(preference.values(x), preference.step_cost)
             )
-        recording.flush()
+        if (self.t + 1) % self.flush_every == 0:
+            recording.flush()
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the next iterations depend on, as plain JSON (taken between iterations).
+
+        `runs` holds one entry per run, so runs saved together may be resumed in other groups.
+        """
+        env_rngs = self.env.rng_states()
+        runs = []
+        for i, spec in enumerate(self.specs):
+            recording = self.recordings[i]
+            runs.append(
+                {
+                    "name": spec.name,
+                    "bandit": self.bandits[i].state_dict(),
+                    "context_rng": self.context_rngs[i].bit_generator.state,
+                    "action_rng": self.action_rngs[i].bit_generator.state,
+                    "env_rng": env_rngs[i],
+                    "rewards": self.rewards[i],
+                    "regret": float(self.regret[i]),
+                    "recorded_steps": recording.step if recording else 0,
+                }
+            )
+        return {"t": self.t, "runs": runs}
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        """Continue from `state_dict()`: the runs go on exactly as if never stopped."""
+        saved = [run["name"] for run in state["runs"]]
+        if saved != [spec.name for spec in self.specs]:
+            raise ValueError(f"the saved runs {saved} are not these runs")
+        self.t = int(state["t"])
+        runs = state["runs"]
+        self.bandits = [bandits.from_state_dict(run["bandit"]) for run in runs]
+        for i, run in enumerate(runs):
+            self.context_rngs[i].bit_generator.state = run["context_rng"]
+            self.action_rngs[i].bit_generator.state = run["action_rng"]
+            if self.recordings[i]:
+                self.recordings[i].step = int(run["recorded_steps"])
+        self.env.set_rng_states([run["env_rng"] for run in runs])
+        self.rewards = [list(run["rewards"]) for run in runs]
+        self.regret = np.array([run["regret"] for run in runs], dtype=np.float64)
 
     def close(self) -> None:
         for recording in self.recordings:

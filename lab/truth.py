@@ -17,6 +17,7 @@ so a context's mu(w, x) costs one dot product once P_w is known.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Protocol
 
@@ -121,26 +122,42 @@ class Truth:
         self.maps = source.maps(self.layouts)
         self.tau, self.max_steps = source.tau, max_steps
         self._outcomes: dict[float, tuple[np.ndarray, float]] = {}
+        self._grid: tuple[np.ndarray, np.ndarray] | None = None
 
     def outcomes(self, w: float) -> tuple[np.ndarray, float]:
         """P(collect object o) [6] and E[steps] of the composed greedy policy at weight w."""
         key = round(float(w), 12)
         if key not in self._outcomes:
-            q = skills.compose(self.maps, [key, 1.0 - key], self.tau)
-            _, steps, collected = greedy_returns(
-                q, self.layouts, np.zeros(N_OBJECTS), max_steps=self.max_steps
-            )
-            share = np.bincount(collected[collected >= 0], minlength=N_OBJECTS) / len(collected)
-            self._outcomes[key] = share, float(steps.mean())
+            self.prepare([key])
         return self._outcomes[key]
+
+    def prepare(self, weights: Iterable[float]) -> None:
+        """Play every weight not seen yet on all layouts, in one batched pass."""
+        new = sorted({round(float(w), 12) for w in weights} - self._outcomes.keys())
+        if not new:
+            return
+        n = len(self.layouts)
+        q = np.concatenate([skills.compose(self.maps, [w, 1.0 - w], self.tau) for w in new])
+        _, steps, collected = greedy_returns(
+            q, np.tile(self.layouts, (len(new), 1)), np.zeros(N_OBJECTS), max_steps=self.max_steps
+        )
+        for k, w in enumerate(new):
+            got, took = collected[k * n : (k + 1) * n], steps[k * n : (k + 1) * n]
+            share = np.bincount(got[got >= 0], minlength=N_OBJECTS) / n
+            self._outcomes[w] = share, float(took.mean())
 
     def mean_return(self, w: float, values: np.ndarray, step_cost: float) -> float:
         share, steps = self.outcomes(w)
         return float(share @ (values + step_cost) - step_cost * steps)
 
     def curve(self, values: np.ndarray, step_cost: float) -> np.ndarray:
-        """mu at every weight of `GRID`."""
-        return np.array([self.mean_return(w, values, step_cost) for w in GRID])
+        """mu at every weight of `GRID`: one product with the tabulated outcomes."""
+        if self._grid is None:
+            self.prepare(GRID)
+            table = [self._outcomes[round(float(w), 12)] for w in GRID]
+            self._grid = np.stack([share for share, _ in table]), np.array([s for _, s in table])
+        shares, steps = self._grid
+        return shares @ (np.asarray(values) + step_cost) - step_cost * steps
 
     def best(self, values: np.ndarray, step_cost: float) -> tuple[float, float]:
         """The best weight on `GRID` and its expected return."""

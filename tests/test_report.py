@@ -134,6 +134,17 @@ def write_killed_run(path: Path) -> None:
         child.wait()
 
 
+def expected_rates(setting: str, killed: bool) -> str:
+    """`first → last`: regret per iteration over each run's first and last tenth, across seeds."""
+    regrets = [synthetic(setting, seed)["regret"] for seed in SEEDS]
+    if killed:
+        regrets.append(synthetic(setting, 3)["regret"][:KILLED_AT])
+    tenths = [max(1, len(r) // 10) for r in regrets]
+    first = [r[k - 1] / k for r, k in zip(regrets, tenths, strict=True)]
+    last = [(r[-1] - r[-1 - k]) / k for r, k in zip(regrets, tenths, strict=True)]
+    return " → ".join(f"{np.mean(v):.3f} ± {np.std(v):.3f}" for v in (first, last))
+
+
 def expected(setting: str, series: str, killed: bool) -> str:
     """`mean ± std` across seeds of the series' last value, from the synthetic data."""
     finals = [synthetic(setting, seed)[series][-1] for seed in SEEDS]
@@ -209,8 +220,8 @@ def test_the_table_has_a_row_per_setting_with_the_numbers_of_the_runs(reported):
     out, stdout, _ = reported
     rows = table((out / "report.md").read_text())
     settings = {  # the rows expected, in order: presets, then the paper's bandit order
-        ("ucb", "alpha=1, n_skills=2, ties=random"): "ucb-a1",
-        ("ucb", "alpha=2, n_skills=2, ties=random"): "ucb-a2",
+        ("ucb", "alpha=1"): "ucb-a1",
+        ("ucb", "alpha=2"): "ucb-a2",
         ("zooming", "horizon=50"): "zooming",
         ("hoo", "rho=0.5, v1=1"): "hoo",
         ("linucb", "alpha=1"): "linucb",
@@ -224,8 +235,9 @@ def test_the_table_has_a_row_per_setting_with_the_numbers_of_the_runs(reported):
         assert row[4] == ("50 (seed 3 stopped at 37/50)" if killed else "50")
         assert row[5] == expected(setting, "mean_reward", killed=killed)
         assert row[6] == expected(setting, "regret", killed=killed)
-        assert row[7] == expected(setting, "estimate", killed=killed)
-        assert row[8] == ("—" if bandit == "linucb" else "0.500")
+        assert row[7] == expected_rates(setting, killed=killed)
+        assert row[8] == expected(setting, "estimate", killed=killed)
+        assert row[9] == ("—" if bandit == "linucb" else "0.500")
     assert stdout == f"report of 16 runs in 5 settings: {out / 'report.md'}\n"
 
 
@@ -249,7 +261,7 @@ def test_each_bad_file_is_one_line_on_stderr_and_named_in_the_report(reported, r
 def test_figures_are_valid_pngs_embedded_in_the_report(reported):
     out, _, _ = reported
     markdown = (out / "report.md").read_text()
-    for name in ("mean_reward.png", "arms.png", "estimates.png", "regret.png"):
+    for name in ("bandits.png", "mean_reward.png", "arms.png", "estimates.png", "regret.png"):
         data = (out / name).read_bytes()
         assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 10_000, name
         pixels = imread(out / name)
@@ -262,13 +274,14 @@ def test_without_continuous_bandits_there_is_no_estimates_figure(recordings, tmp
     report(ReportCommand(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path)))
     assert not (tmp_path / "estimates.png").exists()
     assert {p.name for p in tmp_path.iterdir()} == {
+        "bandits.png",
         "mean_reward.png",
         "arms.png",
         "regret.png",
         "report.md",
     }
     rows = table((tmp_path / "report.md").read_text())
-    assert rows[("ucb", "alpha=2, n_skills=2, ties=random")][3:5] == ["1 (0)", "50"]
+    assert rows[("ucb", "alpha=2")][3:5] == ["1 (0)", "50"]
     assert capsys.readouterr().err == ""
 
 

@@ -1,0 +1,142 @@
+"""Speed of `lab sweep`: a 1/20 slice of the paper's sweep, batched, against the sequential loop.
+
+    python benchmarks/sweep_speed.py [--iterations 50] [--skills shipped] [--threads 1]
+
+The slice is every run of the full sweep (8 bandits x 5 settings x 5 seeds = 200 runs) for 50
+of its 1000 iterations: 10,000 episodes from pixels, recordings on (frames every 100th episode),
+regret against the oracle. It runs twice in this invocation:
+
+1. batched, as `lab sweep` runs it (`lab.run.Runs`: one batched env step and one forward pass
+   per skill for all 200 runs);
+2. the straightforward sequential loop: one run after another, one gymnasium env, one episode
+   at a time, one forward pass per skill per step at batch 1, the same bandits, truth and
+   recordings.
+
+It prints both wall times, the ratio (goal >= 20x), the full sweep's time extrapolated from the
+batched slice (goal <= 15 minutes), and whether both loops gave every run the same returns.
+The oracle's truth (value maps of 1,000 layouts), shared by both, is computed before timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import bandits
+import skills
+from lab import ENV_ID
+from lab.game import OBJECTS, episode_returns
+from lab.preferences import Preference
+from lab.recording import RunRecording
+from lab.run import SKILLS, Runs, RunSpec, load_source
+from lab.sweep import SweepCommand
+from lab.truth import SkillSource, Truth
+
+FRAMES_EVERY = 100
+
+
+def batched(specs: list[RunSpec], source: SkillSource, truth: Truth, iterations: int, out: Path):
+    runs = Runs(
+        specs,
+        source,
+        truth,
+        record_to=lambda spec: out / f"{spec.name}.rrd",
+        frames=lambda t: t % FRAMES_EVERY == 0,
+        config={"iterations": iterations},
+        flush_every=iterations,
+    )
+    for _ in range(iterations):
+        runs.step_all()
+    runs.close()
+    return [np.array(r) for r in runs.rewards]
+
+
+def sequential(
+    specs: list[RunSpec], source: SkillSource, truth: Truth, iterations: int, out: Path
+) -> list[np.ndarray]:
+    """Algorithm 1 one run, one episode, one step and one forward pass at a time."""
+    rewards = []
+    for spec in specs:
+        bandit = bandits.make(spec.bandit, seed=spec.seed, **spec.params)
+        preference = Preference(spec.preset, spec.seed)
+        context_rng = np.random.default_rng([spec.seed, 1])
+        env = gym.make(ENV_ID, task="|".join(SKILLS), max_steps=1000)
+        config = {"name": spec.name, "skills": list(SKILLS), "preset": spec.preset}
+        recording = RunRecording(
+            out / f"{spec.name}.rrd", {**config, "bandit": spec.bandit}, batched=True
+        )
+        obs, _ = env.reset(seed=spec.seed)
+        returns, regret = [], 0.0
+        for t in range(iterations):
+            x = preference.context(context_rng)
+            w = bandit.select(x)
+            if t > 0:
+                obs, _ = env.reset()
+            recording.at(t)
+            done, info = False, {}
+            while not done:
+                layout = env.unwrapped.state[None]
+                q = skills.compose(source.q(obs[None], layout), w[:, None], source.tau)
+                action = int(q.argmax(axis=1)[0])
+                if t % FRAMES_EVERY == 0:
+                    recording.frame(obs, action)
+                obs, _, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+            values = preference.values(x)
+            r = float(
+                episode_returns(
+                    values[None],
+                    np.array([OBJECTS.index(info["collected"]) if info["collected"] else -1]),
+                    np.array([info["steps"]]),
+                    preference.step_cost,
+                )[0]
+            )
+            bandit.update(w, r, x)
+            best = truth.curve(values, preference.step_cost).max()
+            regret += best - truth.mean_return(w[0], values, preference.step_cost)
+            returns.append(r)
+            recording.iteration(w, r, float(np.mean(returns)), regret, bandit.best_weight(x))
+        recording.close()
+        rewards.append(np.array(returns))
+    return rewards
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=50)
+    parser.add_argument("--skills", default="shipped")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    specs = SweepCommand().specs()
+    with skills.use_threads(args.threads), tempfile.TemporaryDirectory() as scratch:
+        source = load_source(args.skills)
+        truth = Truth(source)
+        truth.curve(np.zeros(6), 0.1)  # tabulates mu on GRID once, for both loops
+        start = time.perf_counter()
+        fast = batched(specs, source, truth, args.iterations, Path(scratch) / "batched")
+        batched_s = time.perf_counter() - start
+        start = time.perf_counter()
+        slow = sequential(specs, source, truth, args.iterations, Path(scratch) / "sequential")
+        sequential_s = time.perf_counter() - start
+    episodes = len(specs) * args.iterations
+    same = sum(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))
+    full = batched_s * 1000 / args.iterations / 60
+    ratio = sequential_s / batched_s
+    print(
+        f"slice: {len(specs)} runs x {args.iterations} iterations = {episodes:,} episodes, "
+        f"skills {args.skills}, {args.threads} thread(s)\n"
+        f"batched (lab sweep): {batched_s:.1f} s ({episodes / batched_s:,.0f} episodes/s)\n"
+        f"sequential loop:     {sequential_s:.1f} s ({episodes / sequential_s:,.0f} episodes/s)\n"
+        f"ratio {ratio:.1f}x (goal >= 20x: {'met' if ratio >= 20 else 'MISSED'}); "
+        f"full sweep extrapolated {full:.1f} min (goal <= 15: {'met' if full <= 15 else 'MISSED'})"
+        f"\nsame returns in both loops: {same} of {len(specs)} runs"
+    )
+
+
+if __name__ == "__main__":
+    main()

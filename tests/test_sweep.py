@@ -1,0 +1,132 @@
+"""`lab sweep`: a small sweep end to end with its report, resume after SIGKILL, the Ray executor.
+
+The small sweep is 2 algorithms (HOO on the paper preset, LinUCB on the contextual one) x 2
+Table 1 settings x 2 seeds x 50 iterations, with the oracle's skills.
+"""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from lab.cli import main
+from lab.report import read_run
+from lab.sweep import TABLE_1, SweepCommand
+
+SMALL = [
+    "--algorithms", "hoo", "linucb", "--settings", "2", "--seeds", "0", "43",
+    "--iterations", "50", "--skills", "oracle", "--truth-layouts", "100", "--max-steps", "200",
+    "--checkpoint-every", "10", "--frames-every", "25", "--no-progress",
+]  # fmt: skip
+
+
+def sweep(out, *extra):
+    main(["sweep", *SMALL, "--out", str(out), *extra])
+    return json.loads((out / "results.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "small"
+    return out, sweep(out)
+
+
+def test_a_sweep_runs_every_setting_and_seed_of_table_1(small):
+    out, results = small
+    names = {(r["bandit"], json.dumps(r["params"]), r["seed"]) for r in results["runs"]}
+    expected = {
+        (bandit, json.dumps(params), seed)
+        for bandit in ("hoo", "linucb")
+        for params in TABLE_1[bandit][:2]
+        for seed in (0, 43)
+    }
+    assert names == expected
+    assert {r["preset"] for r in results["runs"] if r["bandit"] == "linucb"} == {"paper-contextual"}
+    assert all(r["iterations"] == 50 for r in results["runs"])
+    assert len(list((out / "runs").glob("*.rrd"))) == 8
+    table = (out / "results.md").read_text()
+    assert table.count("| paper | hoo |") == 2 and table.count("| paper-contextual | linucb |") == 2
+
+
+def test_the_results_are_what_the_recordings_hold(small):
+    out, results = small
+    for result in results["runs"]:
+        run = read_run(out / "runs" / f"{result['name']}.rrd")
+        assert list(run.iteration) == list(range(50))
+        assert run.mean_reward[-1] == pytest.approx(result["mean_reward"], abs=1e-12)
+        assert run.regret[-1] == pytest.approx(result["regret"], abs=1e-12)
+        assert run.config["sweep"]["algorithms"] == ["hoo", "linucb"]
+
+
+def test_the_report_of_a_sweep_draws_the_papers_figures(small, tmp_path):
+    out, _ = small
+    main(["report", str(out), "--out", str(tmp_path)])
+    for figure in ("bandits.png", "mean_reward.png", "arms.png", "estimates.png", "regret.png"):
+        assert (tmp_path / figure).stat().st_size > 10_000, figure
+    report = (tmp_path / "report.md").read_text()
+    assert "8 runs in 4 settings" in report
+    assert "(bandits.png)" in report and "(estimates.png)" in report
+    assert (
+        report.count("| paper | hoo |") == 2 and report.count("| paper-contextual | linucb |") == 2
+    )
+
+
+def test_a_sweep_killed_by_sigkill_resumes_to_the_same_results(small, tmp_path):
+    _, uninterrupted = small
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    checkpoint = out / "checkpoints" / "all.json"
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    assert process.returncode == -signal.SIGKILL, process.stderr.read()
+    stopped_at = json.loads(checkpoint.read_text())["t"]
+    assert 0 < stopped_at < 50
+    assert sweep(out) == uninterrupted
+    run = read_run(next((out / "runs").glob("hoo-*.rrd")))
+    assert list(run.iteration) == list(range(50))  # the rewritten recording has no repeats
+
+
+def test_the_ray_executor_gives_the_same_results(small, tmp_path):
+    pytest.importorskip("ray")
+    _, local = small
+    assert sweep(tmp_path / "ray", "--executor", "ray") == local
+
+
+def test_a_sweep_refuses_a_directory_of_another_sweep(small, capsys):
+    out, _ = small
+    with pytest.raises(SystemExit) as stop:
+        main(["sweep", *SMALL, "--out", str(out), "--iterations", "60"])
+    assert stop.value.code == 2
+    assert "holds a sweep with other settings (iterations)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"algorithms": ("ucb", "greedy")}, "--algorithms must name some of ucb, softmax"),
+        ({"seeds": (0, 0)}, "--seeds must be distinct"),
+        ({"settings": 6}, "--settings must be in 1..5"),
+        ({"address": "10.0.0.1:6379"}, "needs --executor ray"),
+    ],
+)
+def test_bad_settings_are_refused_with_the_value(settings, message):
+    with pytest.raises(ValueError, match=message):
+        SweepCommand(**settings)
+
+
+def test_the_grid_is_table_1():
+    assert [p["alpha"] for p in TABLE_1["ucb"]] == pytest.approx([0, 1, 2**0.5, 3**0.5, 2])
+    assert [(p["v1"], p["rho"]) for p in TABLE_1["hoo"]] == [
+        (0.2, 0.8), (0.4, 0.6), (0.5, 0.5), (0.7, 0.4), (0.9, 0.3),
+    ]  # fmt: skip
+    assert [p["R"] for p in TABLE_1["lints"]] == pytest.approx([0, 0.01, 0.5, 1, 2**0.5])
+    assert all(len(settings) == 5 for settings in TABLE_1.values())
+    assert np.allclose([p["tau"] for p in TABLE_1["softmax"]], [0.1, 0.2, 0.3, 0.4, 0.5])
