@@ -7,11 +7,12 @@
         bandit.update(w_t, R_t, x_t)
 
 `Runs` advances many independent runs together: one batched env step and one forward pass of
-each skill per step serve all of them, and each run's results are identical to running it alone
-with its seed (its bandit, contexts, layouts and action sampling each draw from generators of
-that run's own). The truth (`lab.truth.Truth`) gives each iteration's regret against the
-oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every iteration (or
-every `flush_every`: a sweep flushes at its checkpoints).
+each skill per step serve all of them (over the distinct frames only: runs that share a seed
+share their layouts, and often their paths), and each run's results are identical to running
+it alone with its seed (its bandit, contexts, layouts and action sampling each draw from
+generators of that run's own). The truth (`lab.truth.Truth`) gives each iteration's regret
+against the oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every
+iteration (or every `flush_every`: a sweep flushes at its checkpoints).
 `state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes the runs
 exactly where they were (their recordings too).
 """
@@ -194,10 +195,12 @@ class Runs:
         actions = np.zeros(n, dtype=np.int64)
         while going.any():
             games = np.flatnonzero(going)
-            layouts = self.env.state[games]
-            q = skills.compose(
-                self.source.q(self.obs[games], layouts), weights[:, games], self.source.tau
+            # Games in the same state see the same frame: one forward pass per distinct frame.
+            layouts, first, copies = np.unique(
+                self.env.state[games], axis=0, return_index=True, return_inverse=True
             )
+            distinct = self.source.q(self.obs[games[first]], layouts)
+            q = skills.compose(distinct[:, copies.ravel()], weights[:, games], self.source.tau)
             actions[games] = self._act(q, games)
             for i in recorded:
                 if going[i]:

@@ -75,18 +75,23 @@ def test_the_report_of_a_sweep_draws_the_papers_figures(small, tmp_path):
     )
 
 
-def test_a_sweep_killed_by_sigkill_resumes_to_the_same_results(small, tmp_path):
+@pytest.mark.parametrize("stop", [signal.SIGKILL, signal.SIGINT], ids=["sigkill", "ctrl-c"])
+def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop):
     _, uninterrupted = small
-    out = tmp_path / "killed"
+    out = tmp_path / "stopped"
     command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     checkpoint = out / "checkpoints" / "all.json"
     deadline = time.monotonic() + 120
     while not checkpoint.exists() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)
-    process.send_signal(signal.SIGKILL)
-    process.wait(timeout=30)
-    assert process.returncode == -signal.SIGKILL, process.stderr.read()
+    process.send_signal(stop)
+    stdout, stderr = process.communicate(timeout=60)
+    if stop == signal.SIGKILL:
+        assert process.returncode == -signal.SIGKILL, stderr
+    else:
+        assert process.returncode == 130, stderr
+        assert "the same command resumes from the last checkpoint" in stdout
     stopped_at = json.loads(checkpoint.read_text())["t"]
     assert 0 < stopped_at < 50
     assert sweep(out) == uninterrupted
