@@ -7,19 +7,21 @@ episodes). Entities:
                               (bandit, parameters, seed, preset, skills, versions, the oracle's
                               best weight and curve)
     /oracle/mean_reward       static LineStrips2D: points (w, mu(w)), the true expected return
-                              (context-free presets; contextual runs log it per iteration, for x_t)
+                              (context-free presets; contextual runs log it for x_t, with x_t)
     /bandit/weight/<skill>    Scalars: the weight w_t of each skill
     /bandit/reward            Scalars: R_t, the episode's return under the preference
     /bandit/mean_reward       Scalars: the running mean of R_1..R_t
     /bandit/regret            Scalars: cumulative regret, sum_s mu*(x_s) - mu(w_s, x_s)
     /bandit/estimate/<skill>  Scalars: the bandit's current best-weight estimate
     /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits), at
-                              abscissa w, each arm's first weight
-    /bandit/context           BarChart: the context x_t (contextual presets)
+                              abscissa w, each arm's first weight (a sweep: at each checkpoint)
+    /bandit/context           BarChart: the context x_t (contextual presets), on iterations that
+                              record frames
     /bandit/hoo/tree          Boxes2D: HOO's nodes, interval [lo, hi) of w by depth, coloured by
                               mean; AnyValues count, mean, u_value, b_value per node; the whole
                               tree after the expansion of each iteration that records frames
-    /bandit/zooming/arms      Points2D: Zooming's active arms (w, mean) with radii; AnyValues count
+    /bandit/zooming/arms      Points2D: Zooming's active arms (w, mean) with radii; AnyValues
+                              count; on iterations that record frames
     /env/frame                Image: the 84x84 RGB frame (episodes that carry frames)
     /env/action               TextLog: the action taken
     /q/<skill>, /q/composed   Image: the layout's value map, max_a Q of every cell (walls black)
@@ -146,8 +148,9 @@ class RunRecording:
 
     With `keep_before=t`, an existing file at `path` is rewritten with what it recorded before
     iteration t (a resumed run), instead of being started afresh. `batched` holds what is logged
-    in memory until `flush()` (a sweep flushes at its checkpoints): fewer, larger chunks make a
-    file several times smaller than chunks flushed every iteration.
+    in memory until `flush()` (a sweep flushes at its checkpoints), and sends each scalar series
+    as one column then: fewer, larger chunks make a file several times smaller than chunks
+    flushed every iteration, and a log call costs a fraction.
     """
 
     def __init__(
@@ -189,9 +192,22 @@ class RunRecording:
         if kept:
             rr.send_chunks(kept, recording=self.stream)
         self.step = 0
+        self.batched = batched
+        self._iteration = 0
+        self._series: dict[str, tuple[list[int], list[float]]] = {}
+        self._arms: tuple[np.ndarray, np.ndarray] | None = None
 
     def at(self, iteration: int) -> None:
+        self._iteration = iteration
         self.stream.set_time("iteration", sequence=iteration)
+
+    def _scalar(self, entity: str, value: float) -> None:
+        if not self.batched:
+            self.stream.log(entity, rr.Scalars(value))
+            return
+        iterations, values = self._series.setdefault(entity, ([], []))
+        iterations.append(self._iteration)
+        values.append(value)
 
     def oracle_curve(self, w: np.ndarray, mu: np.ndarray, static: bool = False) -> None:
         self.stream.log(
@@ -206,16 +222,24 @@ class RunRecording:
         regret: float,
         estimate: np.ndarray,
     ) -> None:
-        log = self.stream.log
         for name, w, e in zip(self.skills, weights, estimate, strict=True):
-            log(f"/bandit/weight/{name}", rr.Scalars(float(w)))
-            log(f"/bandit/estimate/{name}", rr.Scalars(float(e)))
-        log("/bandit/reward", rr.Scalars(reward))
-        log("/bandit/mean_reward", rr.Scalars(mean_reward))
-        log("/bandit/regret", rr.Scalars(regret))
+            self._scalar(f"/bandit/weight/{name}", float(w))
+            self._scalar(f"/bandit/estimate/{name}", float(e))
+        self._scalar("/bandit/reward", reward)
+        self._scalar("/bandit/mean_reward", mean_reward)
+        self._scalar("/bandit/regret", regret)
 
     def arms(self, counts: np.ndarray, arms: np.ndarray) -> None:
-        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight."""
+        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight.
+
+        Batched, only the counts at each flush are logged.
+        """
+        if self.batched:
+            self._arms = counts, arms
+        else:
+            self._log_arms(counts, arms)
+
+    def _log_arms(self, counts: np.ndarray, arms: np.ndarray) -> None:
         bars = rr.BarChart(np.asarray(counts, dtype=np.float64), abscissa=np.asarray(arms)[:, 0])
         self.stream.log("/bandit/arms", bars)
 
@@ -268,8 +292,19 @@ class RunRecording:
         self.step += 1
 
     def flush(self) -> None:
+        """Write what is logged; batched, the held series go out as one column each."""
+        for entity, (iterations, values) in self._series.items():
+            self.stream.send_columns(
+                entity,
+                indexes=[rr.TimeColumn("iteration", sequence=iterations)],
+                columns=rr.Scalars.columns(scalars=values),
+            )
+        self._series.clear()
+        if self._arms is not None:
+            self._log_arms(*self._arms)
+            self._arms = None
         self.stream.flush()
 
     def close(self) -> None:
-        self.stream.flush()
+        self.flush()
         self.stream.disconnect()

@@ -224,8 +224,8 @@ class Runs:
         )
 
     def _log_value_maps(self, recorded: list[int], weights: np.ndarray) -> None:
-        layouts = self.env.state[recorded]
-        maps = self.source.maps(layouts)  # [n_skills, L, 58, 5]
+        layouts, copies = np.unique(self.env.state[recorded], axis=0, return_inverse=True)
+        maps = self.source.maps(layouts)[:, copies.ravel()]  # [n_skills, L, 58, 5]
         composed = skills.compose(maps, weights[:, recorded], self.source.tau)
         for j, i in enumerate(recorded):
             named = {name: maps[k, j].max(axis=-1) for k, name in enumerate(self.source.names)}
@@ -241,11 +241,12 @@ class Runs:
         info = bandit.info(x)
         if "counts" in info and bandit.name not in ("zooming",):
             recording.arms(info["counts"], info["arms"])
-        if bandit.name == "hoo" and self.frames(self.t):
+        snapshot = self.frames(self.t)  # trees, Zooming's arms and contexts go with the frames
+        if snapshot and bandit.name == "hoo":
             recording.hoo_tree(info)
-        if bandit.name == "zooming":
+        if snapshot and bandit.name == "zooming":
             recording.zooming_arms(info)
-        if x is not None:
+        if snapshot and x is not None:
             recording.context(x)
             preference = self.preferences[i]
             recording.oracle_curve(
