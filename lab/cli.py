@@ -22,7 +22,7 @@ import typing
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from lab import demo, replay, report, run, sweep, train
+from lab import demo, gui, replay, report, run, sweep, train
 
 COMMANDS: dict[str, tuple[type, Callable[[Any], None]]] = {
     "run": (run.RunCommand, run.run),
@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[type, Callable[[Any], None]]] = {
     "report": (report.ReportCommand, report.report),
     "train": (train.TrainCommand, train.train),
     "demo": (demo.DemoSettings, demo.demo),
+    "gui": (gui.GuiCommand, gui.gui),
 }
 
 

@@ -1,0 +1,174 @@
+"""How fast `lab gui` is, as a real browser sees it: frames/s of the live view, weight latency.
+
+    python benchmarks/gui_speed.py [--skills shipped] [--seconds 5] [--changes 20]
+
+Starts a fresh `lab gui` (a subprocess, on a free loopback port), opens it in Debian's chromium
+(headless, driven by playwright; software WebGL, as there is no GPU here), sets the speed to
+its maximum and presses Play. Then, inside the page, with the 3-D board following the agent at
+its default rate (`lab.gui.BOARD_RATE`, 1 update/s) and again with it following only when
+paused (0: each update of the 3-D scene costs a software render that the 2-D panels wait
+behind):
+
+1. frames/s: the changes of the frame image's `src` (each is a new frame shown) and of the value
+   maps' image (redrawn every step: the agent's cell is outlined), counted by a
+   MutationObserver over `--seconds`. Goal: >= 20 frames/s, with the value maps.
+2. weight-change latency, while the agent plays: from the keydown on the purple circle's weight
+   slider (Home / End in turn: w = 0.00 / 0.50, the beige square's weight staying 1) to the
+   moment the page shows the agent's next action chosen at the new w ("next: east (w = 0.00)").
+   That next action is the one the agent then takes. Goal: <= 100 ms, judged on the 90th
+   percentile of `--changes` changes (median and max printed too).
+
+The server and the browser share this machine's cores with whatever else runs on it: the
+figures vary from run to run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+
+from playwright.sync_api import Page, sync_playwright
+
+from lab.gui import BOARD_RATE
+
+FPS_GOAL = 20.0
+LATENCY_GOAL_MS = 100.0
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync"]
+
+COUNT_SRC_CHANGES = """([labels, ms]) => new Promise(resolve => {
+  const images = labels.map(label => {
+    const caption = [...document.querySelectorAll('p')].find(p => p.textContent.startsWith(label));
+    return caption.parentElement.querySelector('img');
+  });
+  const counts = labels.map(() => 0);
+  const observers = images.map((image, i) => {
+    const observer = new MutationObserver(changes => { counts[i] += changes.length; });
+    observer.observe(image, {attributes: true, attributeFilter: ['src']});
+    return observer;
+  });
+  setTimeout(() => { observers.forEach(o => o.disconnect()); resolve(counts); }, ms);
+})"""
+
+LATENCY_PROBE = """(target) => {
+  window.__latency = new Promise(resolve => {
+    let pressed = null;
+    document.addEventListener('keydown', () => { pressed = performance.now(); },
+                              {capture: true, once: true});
+    const observer = new MutationObserver(changes => {
+      if (pressed === null) return;
+      if (changes.some(c => (c.target.textContent || '').includes(target))) {
+        observer.disconnect();
+        resolve(performance.now() - pressed);
+      }
+    });
+    observer.observe(document.body, {subtree: true, childList: true, characterData: true});
+  });
+}"""
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def start_gui(skills: str) -> tuple[subprocess.Popen, str]:
+    argv = [sys.executable, "-m", "lab", "gui", "--skills", skills, "--port", str(free_port())]
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for line in process.stdout:
+        if line.startswith("lab gui: http://"):
+            return process, line.split()[2]
+    raise RuntimeError(f"lab gui exited ({process.wait()}) before printing its URL")
+
+
+def slider(page: Page, label: str):
+    target = page.locator("label").filter(has_text=label).first.get_attribute("for")
+    return page.locator(f'[id="{target}"] [role="slider"]')
+
+
+def verdict(ok: bool) -> str:
+    return "met" if ok else "MISSED"
+
+
+def set_slider(page: Page, label: str, value: int) -> None:
+    thumb = slider(page, label)
+    thumb.focus()
+    thumb.press("Home")
+    for _ in range(value - int(thumb.get_attribute("aria-valuemin"))):
+        thumb.press("ArrowRight")
+
+
+def measure(page: Page, seconds: float, changes: int) -> tuple[list[int], list[float]]:
+    """Frames counted over `seconds` and the latencies of `changes` weight changes, playing."""
+    speed = slider(page, "speed (steps/s)")
+    speed.focus()
+    speed.press("End")
+    page.get_by_role("button", name="Play", exact=True).click()
+    page.locator("p").filter(has_text="playing").first.wait_for()
+    page.wait_for_timeout(1000)
+    counts = page.evaluate(COUNT_SRC_CHANGES, [["frame", "max_a Q: "], int(seconds * 1000)])
+    weight = slider(page, "purple_circle")
+    weight.focus()
+    latencies = []
+    for i in range(changes):  # w = 0.50 before and after: Home (w = 0.00), End (w = 0.50), ...
+        key, target = ("Home", "(w = 0.00)") if i % 2 == 0 else ("End", "(w = 0.50)")
+        page.evaluate(LATENCY_PROBE, target)
+        weight.press(key)
+        latencies.append(page.evaluate("() => window.__latency"))
+        page.wait_for_timeout(150)
+    page.get_by_role("button", name="Pause", exact=True).click()
+    return counts, latencies
+
+
+def report(board: int, seconds: float, counts: list[int], latencies: list[float]) -> None:
+    fps, maps_fps = counts[0] / seconds, counts[1] / seconds
+    ms = sorted(latencies)
+    p90 = ms[min(len(ms) - 1, round(0.9 * (len(ms) - 1)))]
+    print(f"  3-D board at {board} updates/s{' (the default)' if board == BOARD_RATE else ''}:")
+    print(
+        f"    live view: {fps:.1f} frames/s, value maps {maps_fps:.1f} redraws/s, over "
+        f"{seconds:g} s; goal >= {FPS_GOAL:g} frames/s with the maps: "
+        f"{verdict(min(fps, maps_fps) >= FPS_GOAL)}"
+    )
+    print(
+        f"    weight change -> next action shown: median {statistics.median(ms):.0f} ms, "
+        f"p90 {p90:.0f} ms, max {ms[-1]:.0f} ms over {len(ms)} changes; goal <= "
+        f"{LATENCY_GOAL_MS:g} ms (p90): {verdict(p90 <= LATENCY_GOAL_MS)}"
+    )
+
+
+def main() -> None:
+    options = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    options.add_argument("--skills", default="shipped", help="shipped, oracle or a directory")
+    options.add_argument("--seconds", type=float, default=5.0, help="how long to count frames")
+    options.add_argument("--changes", type=int, default=20, help="weight changes to time")
+    args = options.parse_args()
+    process, url = start_gui(args.skills)
+    results = []
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(
+                executable_path=shutil.which("chromium"), args=FLAGS
+            )
+            page = browser.new_page(viewport={"width": 1500, "height": 1000})
+            page.goto(url)
+            page.get_by_text("no episode finished yet").wait_for(timeout=60_000)
+            for board in (BOARD_RATE, 0):
+                set_slider(page, "3-D board (updates/s)", board)
+                results.append((board, *measure(page, args.seconds, args.changes)))
+            browser.close()
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=60)
+    print(f"lab gui --skills {args.skills}, chromium headless (software WebGL), speed at maximum")
+    for board, counts, latencies in results:
+        report(board, args.seconds, counts, latencies)
+
+
+if __name__ == "__main__":
+    main()

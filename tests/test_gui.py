@@ -1,0 +1,287 @@
+"""`lab gui` in a real browser: Debian's chromium driven by playwright, against a fresh server per
+test (in this process, or a real `lab gui` subprocess for Ctrl-C), on the oracle skills.
+
+Each browser test saves a screenshot of the page as it ended, pass or fail, to
+`tests/screenshots/<test name>.png` (the folder's contents are not committed). Nothing here
+measures time; `benchmarks/gui_speed.py` does.
+"""
+
+import json
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from playwright.sync_api import Page, expect, sync_playwright
+from rerun.chunk import RrdReader
+
+import bandits
+import skills
+from lab.gui import LiveGui, Mailbox, Session
+from lab.preferences import Preference
+
+SCREENSHOTS = Path(__file__).parent / "screenshots"
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+TIMEOUT_MS = 20_000
+SHOWN_T = "+(document.body.innerText.match(/t = (\\d+) \\/ 1000/) || [0, -1])[1]"
+"""JavaScript: the iteration t that the page's bandit-mode status shows (-1: none)."""
+# agent, purple_circle, purple_square, beige_circle, beige_square, blue_circle, blue_square
+LAYOUT = "22 27 88 18 72 81 11"
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if shutil.which("chromium") is None:
+        pytest.fail("Debian's chromium is needed: apt-get install -y chromium")
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(
+            executable_path=shutil.which("chromium"), args=CHROMIUM_FLAGS
+        )
+        yield browser
+        browser.close()
+
+
+@pytest.fixture
+def live(tmp_path):
+    """A fresh `lab gui` in this process: oracle skills, a small truth, a recording path."""
+    with skills.use_threads(1):
+        session = Session("oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd")
+        served = LiveGui(session, "127.0.0.1", free_port())
+        yield served
+        served.close()
+
+
+def open_page(browser, url: str) -> Page:
+    page = browser.new_context(viewport={"width": 1500, "height": 1000}).new_page()
+    page.goto(url)
+    expect(page.get_by_text("no episode finished yet")).to_be_visible(timeout=TIMEOUT_MS)
+    return page
+
+
+@pytest.fixture
+def page(browser, live, request):
+    page = open_page(browser, live.url)
+    yield page
+    SCREENSHOTS.mkdir(exist_ok=True)
+    page.screenshot(path=SCREENSHOTS / f"{request.node.name}.png")
+    page.context.close()
+
+
+def control(page: Page, label: str):
+    """The control a viser label names: its input, or a slider's thumb."""
+    target = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$")).first
+    named = page.locator(f'[id="{target.get_attribute("for")}"]')
+    thumb = named.locator('[role="slider"]')
+    if thumb.count():
+        return thumb
+    return named if named.count() else target.locator("xpath=../../..").locator("input").first
+
+
+def slide(page: Page, label: str, key: str) -> None:
+    thumb = control(page, label)
+    thumb.focus()
+    thumb.press(key)
+
+
+def click(page: Page, name: str) -> None:
+    page.get_by_role("button", name=name, exact=True).click()
+
+
+def choose(page: Page, label: str, option: str) -> None:
+    control(page, label).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def enter(page: Page, label: str, text: str, button: str) -> None:
+    control(page, label).fill(text)
+    click(page, button)
+
+
+def shows(page: Page, text: str) -> None:
+    expect(page.locator("p").filter(has_text=text).first).to_be_visible(timeout=TIMEOUT_MS)
+
+
+def test_the_mailbox_keeps_only_the_newest_value_and_counts_presses():
+    mailbox = Mailbox()
+    for value in np.linspace(0, 1, 50):
+        mailbox.put("weight/0", float(value))
+    mailbox.put("tau", 0.1)
+    mailbox.put("weight/0", 0.25)
+    mailbox.bump("step")
+    mailbox.bump("step")
+    assert mailbox.take() == {"tau": 0.1, "weight/0": 0.25, "step": 2}
+    assert mailbox.take() == {}
+
+
+def test_the_page_connects_and_tabs_agree_and_a_reload_resumes(browser, live, page):
+    shows(page, "purple_circle, beige_square from oracle")
+    assert page.locator("img").count() >= 3  # frame, value maps, HOO/arms panel
+    other = open_page(browser, live.url)
+    slide(page, "beige_square", "Home")
+    shows(page, "w = 1.00 on the simplex")
+    shows(other, "w = 1.00 on the simplex")
+    expect(control(other, "beige_square")).to_have_attribute("aria-valuenow", "0")
+    other.reload()
+    shows(other, "w = 1.00 on the simplex")
+    np.testing.assert_array_equal(live.session.weights, [1.0, 0.0])
+    other.context.close()
+
+
+def test_w_1_collects_the_purple_circle_and_w_0_the_beige_square(live, page):
+    choose(page, "at episode end", "pause")
+    slide(page, "speed (steps/s)", "End")
+    slide(page, "beige_square", "Home")  # w = 1
+    enter(page, "layout", LAYOUT, "Set layout")
+    click(page, "Play")
+    shows(page, "last episode 1: collected purple_circle")
+    slide(page, "beige_square", "End")
+    slide(page, "purple_circle", "Home")  # w = 0
+    shows(page, "(w = 0.00)")
+    click(page, "Restart")
+    click(page, "Play")
+    shows(page, "last episode 2: collected beige_square")
+    assert " ".join(map(str, live.session.layout)) == LAYOUT
+
+
+def test_a_context_shows_the_bandits_and_the_oracles_weights(live, page, tmp_path):
+    seed, truth = 4, live.session.truth
+    preference = Preference("paper-contextual", seed)
+    trained = bandits.make("linucb", seed=seed, alpha=1.0)
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        x = preference.context(rng)
+        w = trained.select(x)
+        trained.update(w, truth.mean_return(w[0], preference.values(x), 0.1), x)
+    state = tmp_path / "linucb.json"
+    state.write_text(json.dumps(trained.state_dict()))
+    shows(page, "bandit: none yet")
+    enter(page, "bandit state", str(state), "Load state")
+    shows(page, "bandit (linucb, loaded, t = 60)")
+    before = control(page, "x[0:5]").input_value()
+    click(page, "Draw random context")
+    expect(control(page, "x[0:5]")).not_to_have_value(before, timeout=TIMEOUT_MS)
+    x = live.session.context
+    bandit_w = trained.best_weight(x)[0]
+    oracle_w, _ = truth.best(preference.values(x), 0.1)
+    shows(page, f"w = {bandit_w:.2f} · oracle w*(x) = {oracle_w:.2f}")
+    expect(control(page, "hidden seed")).to_have_value(str(seed))
+    click(page, "Apply the bandit's weight")
+    shows(page, f"w = {bandit_w:.2f} on the simplex")
+
+
+def test_a_bandit_run_started_in_the_page_grows_its_plot(live, page):
+    page.get_by_role("tab", name="Bandit mode").click()
+    enter(page, "parameters", "v1=0.5, rho=0.7", "Start")
+    shows(page, "hoo (v1=0.5, rho=0.7), paper, seed 0")
+    plot = page.locator(".uplot").filter(has_text="Algorithm 1").first
+    page.wait_for_function(f"() => {SHOWN_T} >= 2", timeout=TIMEOUT_MS)
+    early, t_early = plot.screenshot(), page.evaluate(f"() => {SHOWN_T}")
+    page.wait_for_function(f"t => {SHOWN_T} >= t + 5", arg=t_early, timeout=TIMEOUT_MS)
+    for _ in range(50):  # the plot redraws at most 5 times a second
+        if plot.screenshot() != early:
+            break
+        page.wait_for_timeout(200)
+    assert plot.screenshot() != early
+    assert live.page.learning.data[0].size >= t_early + 5
+    click(page, "Stop run")
+    shows(page, "stopped")
+
+
+def scalar_rows(path: Path, entity: str) -> int:
+    batches = [c.to_record_batch() for c in RrdReader(path).stream().filter(content=entity)]
+    return sum(b.num_rows for b in batches if "Scalars:scalars" in b.schema.names)
+
+
+def test_record_writes_the_run_loops_entity_paths(live, page, tmp_path):
+    page.get_by_role("tab", name="Bandit mode").click()
+    click(page, "Start")
+    expect(
+        page.locator("p").filter(has_text=re.compile(r"t = [3-9]\d* / 1000")).first
+    ).to_be_visible(timeout=TIMEOUT_MS)
+    click(page, "Stop run")
+    shows(page, "stopped")
+    shows(page, f"recording: {tmp_path / 'gui.rrd'}")
+    t = live.session.run.view.t
+    path = tmp_path / "gui.rrd"
+    paths = {chunk.entity_path for chunk in RrdReader(path).stream()}
+    expected = {
+        "/config",
+        "/oracle/mean_reward",
+        "/bandit/weight/purple_circle",
+        "/bandit/weight/beige_square",
+        "/bandit/reward",
+        "/bandit/mean_reward",
+        "/bandit/regret",
+        "/bandit/hoo/tree",
+        "/env/frame",
+        "/env/action",
+        "/q/purple_circle",
+        "/q/beige_square",
+        "/q/composed",
+    }
+    assert expected <= paths, expected - paths
+    assert scalar_rows(path, "/bandit/reward") == t
+    shows(page, f"t = {t} / 1000, stopped")
+
+
+def test_a_bad_entry_is_refused_with_a_message(live, page):
+    layout = live.session.layout.copy()
+    enter(page, "layout", "0 1 2 3 4 5 6", "Set layout")
+    shows(page, "Refused: layout [0, 1, 2, 3, 4, 5, 6] puts something on a wall")
+    np.testing.assert_array_equal(live.session.layout, layout)
+    enter(page, "x[0:5]", "7, abc", "Set x[0:5]")
+    shows(page, "Refused: x[0:5] takes 1 to 5 numbers in [0, 5]")
+    slide(page, "beige_square", "Home")
+    shows(page, "w = 1.00 on the simplex")
+    slide(page, "purple_circle", "Home")
+    shows(page, "Refused: the weights cannot all be 0; the agent keeps w = (1.00, 0.00)")
+    expect(control(page, "purple_circle")).to_have_attribute("aria-valuenow", "1")
+    np.testing.assert_array_equal(live.session.weights, [1.0, 0.0])
+
+
+def test_ctrl_c_stops_a_real_lab_gui(browser, request):
+    port = free_port()
+    argv = [sys.executable, "-m", "lab", "gui", "--skills", "oracle", "--truth-layouts", "50"]
+    process = subprocess.Popen(
+        [*argv, "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    try:
+        lines = []
+        for line in process.stdout:
+            lines.append(line)
+            if line.startswith("lab gui: http://"):
+                break
+        url = lines[-1].split()[2]
+        assert url.startswith("http://127.0.0.1:"), lines
+        page = open_page(browser, url)
+        SCREENSHOTS.mkdir(exist_ok=True)
+        page.screenshot(path=SCREENSHOTS / f"{request.node.name}.png")
+        process.send_signal(signal.SIGINT)
+        output, _ = process.communicate(timeout=60)
+        page.context.close()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, output
+    assert "lab gui stopped." in output and "Traceback" not in output, output
