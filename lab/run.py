@@ -238,21 +238,23 @@ class Runs:
         recording.iteration(
             w, rewards[-1], float(np.mean(rewards)), float(self.regret[i]), estimate
         )
-        info = bandit.info(x)
-        if "counts" in info and bandit.name not in ("zooming",):
-            recording.arms(info["counts"], info["arms"])
+        flushing = (self.t + 1) % self.flush_every == 0
         snapshot = self.frames(self.t)  # trees, Zooming's arms and contexts go with the frames
+        finite = bandit.name not in bandits.CONTINUOUS
+        if finite and (flushing or not recording.batched):  # batched: arm counts at each flush
+            info = bandit.info(x)
+            recording.arms(info["counts"], info["arms"])
         if snapshot and bandit.name == "hoo":
-            recording.hoo_tree(info)
+            recording.hoo_tree(bandit.info(x))
         if snapshot and bandit.name == "zooming":
-            recording.zooming_arms(info)
+            recording.zooming_arms(bandit.info(x))
         if snapshot and x is not None:
             recording.context(x)
             preference = self.preferences[i]
             recording.oracle_curve(
                 GRID, self.truth.curve(preference.values(x), preference.step_cost)
             )
-        if (self.t + 1) % self.flush_every == 0:
+        if flushing:
             recording.flush()
 
     def state_dict(self) -> dict[str, Any]:
