@@ -19,6 +19,7 @@ exactly where they were (their recordings too).
 
 from __future__ import annotations
 
+import functools
 import platform
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -58,7 +59,9 @@ class RunSpec:
         return f"{self.bandit}{settings}-{self.preset}-seed{self.seed}"
 
 
+@functools.cache
 def versions() -> dict[str, str]:
+    """The versions of the packages a run depends on (read once: parsing them is slow)."""
     names = ("composition-lab", "numpy", "torch", "gymnasium", "rerun-sdk")
     found = {}
     for name in names:
