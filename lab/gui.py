@@ -148,6 +148,19 @@ def load_skills(spec: str, truth_layouts: int, max_steps: int) -> tuple[SkillSou
     return source, truth
 
 
+def checkpointed_bandit(checkpoint: dict[str, Any], file: str, name: str) -> dict[str, Any]:
+    """The bandit state of run `name` (or of the first contextual run) in a sweep's checkpoint."""
+    runs = {run["name"]: run["bandit"] for run in checkpoint["runs"]}
+    if name:
+        if name not in runs:
+            raise ValueError(f"{file} has no run {name!r}; it has {', '.join(runs)}")
+        return runs[name]
+    contextual = [state for state in runs.values() if state.get("name") in bandits.CONTEXTUAL]
+    if not contextual:
+        raise ValueError(f"{file} holds no contextual run ({', '.join(bandits.CONTEXTUAL)})")
+    return contextual[0]
+
+
 def parse_numbers(text: str, what: str, count: range, low: float, high: float) -> list[float]:
     """Numbers separated by commas or spaces, `len` in `count`, each finite in [low, high]."""
     try:
@@ -495,11 +508,20 @@ class Session:
         return self.truth.best(preference.values(self.context), preference.step_cost)
 
     def load_state(self, path: str) -> None:
-        """A contextual bandit from its `state_dict()` saved as JSON."""
+        """A contextual bandit from its `state_dict()` saved as JSON, or from a run's checkpoint.
+
+        A checkpoint of `lab sweep` (`checkpoints/<group>.json`) holds many runs: `PATH#RUN`
+        picks the run named RUN, and `PATH` alone its first contextual run.
+        """
+        file, _, name = path.partition("#")
         try:
-            state = json.loads(Path(path).read_text())
+            state = json.loads(Path(file).read_text())
         except json.JSONDecodeError as error:
-            raise ValueError(f"{path} is not JSON: {error}") from None
+            raise ValueError(f"{file} is not JSON: {error}") from None
+        if "runs" in state:
+            state = checkpointed_bandit(state, file, name)
+        elif name:
+            raise ValueError(f"{file} holds one bandit, not runs: drop #{name}")
         bandit = bandits.from_state_dict(state)
         if not bandit.takes_context or bandit.context_dim != CONTEXT_DIM:
             raise ValueError(

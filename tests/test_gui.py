@@ -24,6 +24,8 @@ import bandits
 import skills
 from lab.gui import LiveGui, Mailbox, Session
 from lab.preferences import Preference
+from lab.run import Runs, RunSpec, load_source
+from lab.truth import Truth
 
 SCREENSHOTS = Path(__file__).parent / "screenshots"
 CHROMIUM_FLAGS = [
@@ -285,3 +287,27 @@ def test_ctrl_c_stops_a_real_lab_gui(browser, request):
             process.wait()
     assert process.returncode == 0, output
     assert "lab gui stopped." in output and "Traceback" not in output, output
+
+
+def test_a_sweep_checkpoint_loads_as_the_context_panels_bandit(tmp_path):
+    source = load_source("oracle")
+    specs = [
+        RunSpec("ucb", {}, 0, "paper"),
+        RunSpec("linucb", {"alpha": 1.0}, 43, "paper-contextual"),
+    ]
+    runs = Runs(specs, source, Truth(source, n_layouts=50), max_steps=200)
+    for _ in range(3):
+        runs.step_all()
+    checkpoint = tmp_path / "all.json"
+    checkpoint.write_text(json.dumps(runs.state_dict()))
+    session = Session("oracle", truth_layouts=50, max_steps=200)
+    try:
+        session.load_state(f"{checkpoint}#{specs[1].name}")
+        assert session.loaded.state_dict() == runs.bandits[1].state_dict()
+        assert session.pref_seed == 43 and session.context_bandit == "loaded"
+        session.load_state(str(checkpoint))  # its first contextual run
+        assert session.loaded.state_dict() == runs.bandits[1].state_dict()
+        with pytest.raises(ValueError, match="has no run 'nope'; it has ucb-"):
+            session.load_state(f"{checkpoint}#nope")
+    finally:
+        session.close()
