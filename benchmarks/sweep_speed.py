@@ -48,7 +48,7 @@ def batched(specs: list[RunSpec], source: SkillSource, truth: Truth, iterations:
         record_to=lambda spec: out / f"{spec.name}.rrd",
         frames=lambda t: t % FRAMES_EVERY == 0,
         config={"iterations": iterations},
-        flush_every=iterations,
+        batched=True,
     )
     for _ in range(iterations):
         runs.step_all()

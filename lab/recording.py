@@ -195,7 +195,6 @@ class RunRecording:
         self.batched = batched
         self._iteration = 0
         self._series: dict[str, tuple[list[int], list[float]]] = {}
-        self._arms: tuple[np.ndarray, np.ndarray] | None = None
 
     def at(self, iteration: int) -> None:
         self._iteration = iteration
@@ -230,16 +229,7 @@ class RunRecording:
         self._scalar("/bandit/regret", regret)
 
     def arms(self, counts: np.ndarray, arms: np.ndarray) -> None:
-        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight.
-
-        Batched, only the counts at each flush are logged.
-        """
-        if self.batched:
-            self._arms = counts, arms
-        else:
-            self._log_arms(counts, arms)
-
-    def _log_arms(self, counts: np.ndarray, arms: np.ndarray) -> None:
+        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight."""
         bars = rr.BarChart(np.asarray(counts, dtype=np.float64), abscissa=np.asarray(arms)[:, 0])
         self.stream.log("/bandit/arms", bars)
 
@@ -300,9 +290,6 @@ class RunRecording:
                 columns=rr.Scalars.columns(scalars=values),
             )
         self._series.clear()
-        if self._arms is not None:
-            self._log_arms(*self._arms)
-            self._arms = None
         self.stream.flush()
 
     def close(self) -> None:

@@ -12,7 +12,8 @@ share their layouts, and often their paths), and each run's results are identica
 it alone with its seed (its bandit, contexts, layouts and action sampling each draw from
 generators of that run's own). The truth (`lab.truth.Truth`) gives each iteration's regret
 against the oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every
-iteration (or every `flush_every`: a sweep flushes at its checkpoints).
+iteration; `batched` runs hold what they log until `flush()` (a sweep flushes at its
+checkpoints).
 `state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes the runs
 exactly where they were (their recordings too).
 """
@@ -33,6 +34,7 @@ from tqdm import tqdm
 
 import bandits
 import skills
+from bandits.arms import ArmsBandit
 from lab.collect_vector_env import CollectVectorEnv
 from lab.game import episode_returns
 from lab.preferences import PRESETS, Preference
@@ -97,10 +99,10 @@ class Runs:
         frames: Callable[[int], bool] = lambda t: True,
         config: dict[str, Any] | None = None,
         state: dict[str, Any] | None = None,
-        flush_every: int = 1,
+        batched: bool = False,
     ) -> None:
         self.specs, self.source, self.truth = specs, source, truth
-        self.policy, self.frames, self.flush_every = policy, frames, flush_every
+        self.policy, self.frames, self.batched = policy, frames, batched
         self.bandits = [bandits.make(s.bandit, seed=s.seed, **s.params) for s in specs]
         self.preferences = [Preference(s.preset, s.seed) for s in specs]
         self.context_rngs = [np.random.default_rng([s.seed, 1]) for s in specs]
@@ -118,10 +120,7 @@ class Runs:
         keep = int(state["t"]) if state else None
         for spec, run_config in zip(specs, self.configs, strict=True):
             path = record_to(spec)
-            recording = (
-                RunRecording(path, run_config, keep, batched=flush_every > 1) if path else None
-            )
-            self.recordings.append(recording)
+            self.recordings.append(RunRecording(path, run_config, keep, batched) if path else None)
         if state:
             self._restore(state)
 
@@ -241,12 +240,9 @@ class Runs:
         recording.iteration(
             w, rewards[-1], float(np.mean(rewards)), float(self.regret[i]), estimate
         )
-        flushing = (self.t + 1) % self.flush_every == 0
+        if not self.batched:  # batched: the arm counts at each flush
+            self._log_arms(i)
         snapshot = self.frames(self.t)  # trees, Zooming's arms and contexts go with the frames
-        finite = bandit.name not in bandits.CONTINUOUS
-        if finite and (flushing or not recording.batched):  # batched: arm counts at each flush
-            info = bandit.info(x)
-            recording.arms(info["counts"], info["arms"])
         if snapshot and bandit.name == "hoo":
             recording.hoo_tree(bandit.info(x))
         if snapshot and bandit.name == "zooming":
@@ -257,8 +253,21 @@ class Runs:
             recording.oracle_curve(
                 GRID, self.truth.curve(preference.values(x), preference.step_cost)
             )
-        if flushing:
+        if not self.batched:
             recording.flush()
+
+    def _log_arms(self, i: int) -> None:
+        bandit = self.bandits[i]
+        if isinstance(bandit, ArmsBandit):
+            self.recordings[i].arms(bandit.counts, bandit.arms)
+
+    def flush(self) -> None:
+        """Write what the recordings hold (batched runs: with each bandit's arm counts now)."""
+        for i, recording in enumerate(self.recordings):
+            if recording:
+                if self.batched:
+                    self._log_arms(i)
+                recording.flush()
 
     def state_dict(self) -> dict[str, Any]:
         """Everything the next iterations depend on, as plain JSON (taken between iterations).
@@ -294,13 +303,15 @@ class Runs:
         for i, run in enumerate(runs):
             self.context_rngs[i].bit_generator.state = run["context_rng"]
             self.action_rngs[i].bit_generator.state = run["action_rng"]
-            if self.recordings[i]:
+            if self.recordings[i]:  # it goes on from its last iteration
                 self.recordings[i].step = int(run["recorded_steps"])
+                self.recordings[i].at(self.t - 1)
         self.env.set_rng_states([run["env_rng"] for run in runs])
         self.rewards = [list(run["rewards"]) for run in runs]
         self.regret = np.array([run["regret"] for run in runs], dtype=np.float64)
 
     def close(self) -> None:
+        self.flush()
         for recording in self.recordings:
             if recording:
                 recording.close()

@@ -181,7 +181,7 @@ def run_group(group: Group) -> list[dict[str, Any]]:
             frames=lambda t: every > 0 and t % every == 0,
             config={"iterations": command.iterations, "sweep": sweep_config(command)},
             state=state,
-            flush_every=command.checkpoint_every,
+            batched=True,
         )
         bar = tqdm(
             total=command.iterations,
@@ -195,6 +195,7 @@ def run_group(group: Group) -> list[dict[str, Any]]:
                 runs.step_all()
                 bar.update()
                 if runs.t % command.checkpoint_every == 0 or runs.t == command.iterations:
+                    runs.flush()  # the recordings hold everything the checkpoint does
                     save_checkpoint(group.checkpoint, runs.state_dict())
         finally:
             bar.close()

@@ -112,6 +112,11 @@ class OracleSkills:
         return {"source": "oracle", "tau": self.tau}
 
 
+def _key(w: float) -> float:
+    """A weight as the outcome table keys it (w and a float-noise copy of it share a row)."""
+    return round(float(w), 12)
+
+
 class Truth:
     """mu(w) for two skills, exactly, over `layouts` fixed random layouts; see the module doc."""
 
@@ -126,14 +131,14 @@ class Truth:
 
     def outcomes(self, w: float) -> tuple[np.ndarray, float]:
         """P(collect object o) [6] and E[steps] of the composed greedy policy at weight w."""
-        key = round(float(w), 12)
+        key = _key(w)
         if key not in self._outcomes:
             self.prepare([key])
         return self._outcomes[key]
 
     def prepare(self, weights: Iterable[float]) -> None:
         """Play every weight not seen yet on all layouts, in one batched pass."""
-        new = sorted({round(float(w), 12) for w in weights} - self._outcomes.keys())
+        new = sorted({_key(w) for w in weights} - self._outcomes.keys())
         if not new:
             return
         n = len(self.layouts)
@@ -154,7 +159,7 @@ class Truth:
         """mu at every weight of `GRID`: one product with the tabulated outcomes."""
         if self._grid is None:
             self.prepare(GRID)
-            table = [self._outcomes[round(float(w), 12)] for w in GRID]
+            table = [self._outcomes[_key(w)] for w in GRID]
             self._grid = np.stack([share for share, _ in table]), np.array([s for _, s in table])
         shares, steps = self._grid
         return shares @ (np.asarray(values) + step_cost) - step_cost * steps
