@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 import skills
-from lab.evaluate import evaluate_skill, play_greedy
-from lab.game import random_layouts, task_rewards
-from lab.oracle import greedy_returns, soft_value_iteration
+from lab.env.game import random_layouts, task_rewards
+from lab.oracle.evaluate import evaluate_skill, play_greedy
+from lab.oracle.exact import greedy_returns, soft_value_iteration
 
 EVAL_SEED = 2**31 - 1  # training draws layouts from its own seeded envs, never this stream
 

@@ -6,7 +6,7 @@ The slice is every run of the full sweep (8 bandits x 5 settings x 5 seeds = 200
 of its 1000 iterations: 10,000 episodes from pixels, recordings on (frames every 100th episode),
 regret against the oracle. It runs twice in this invocation:
 
-1. batched, as `lab sweep` runs it (`lab.run.Runs`: one batched env step and one forward pass
+1. batched, as `lab sweep` runs it (`lab.loop.runs.Runs`: one batched env step and one forward pass
    per skill for all 200 runs);
 2. the straightforward sequential loop: one run after another, one gymnasium env, one episode
    at a time, one forward pass per skill per step at batch 1, the same bandits, truth and
@@ -29,13 +29,15 @@ import numpy as np
 
 import bandits
 import skills
-from lab import ENV_ID
-from lab.game import OBJECTS, episode_returns
-from lab.preferences import Preference
-from lab.recording import RunRecording
-from lab.run import SKILLS, Runs, RunSpec, load_source
-from lab.sweep import SweepCommand
-from lab.truth import SkillSource, Truth
+from lab.env import ENV_ID
+from lab.env.game import OBJECTS, episode_returns
+from lab.loop.paper import PAPER_SEEDS, TABLE_1, table_1_specs
+from lab.loop.preferences import Preference
+from lab.loop.runs import Runs
+from lab.loop.sources import SKILLS, SkillSource, load_source
+from lab.loop.specs import RunSpec
+from lab.loop.truth import Truth
+from lab.record.writer import RunRecording
 
 FRAMES_EVERY = 100
 
@@ -112,7 +114,7 @@ def main() -> None:
     parser.add_argument("--skills", default="shipped")
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
-    specs = SweepCommand().specs()
+    specs = table_1_specs(tuple(TABLE_1), 5, PAPER_SEEDS)
     with skills.use_threads(args.threads), tempfile.TemporaryDirectory() as scratch:
         source = load_source(args.skills)
         truth = Truth(source)

@@ -20,8 +20,8 @@ import torch
 from torch import nn
 
 import skills
-from lab.game import draw_layouts, random_layouts
-from lab.train import TrainCommand, train
+from lab.commands import train
+from lab.env.game import draw_layouts, random_layouts
 
 
 class NatureCNN(nn.Module):
@@ -66,7 +66,9 @@ def main() -> None:
     if not args.skip_training:
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
-            train(TrainCommand(task=args.task, steps=args.steps, out=out, threads=args.threads))
+            train.main(
+                train.TrainSettings(task=args.task, steps=args.steps, out=out, threads=args.threads)
+            )
             wall = time.perf_counter() - start
             skill = skills.load(f"{out}/{args.task}")
         scores, record = skill.metadata["evaluation"], skill.metadata["training"]

@@ -1,38 +1,34 @@
 """The `lab` command line: one entry point, a subcommand per job, each with --help.
 
-Each subcommand's settings are a dataclass with a one-line docstring per field; its fields
-become the subcommand's options (`--field-name VALUE`), or positional arguments where the field
-says `metadata={"positional": True}`. A mistake on the command line, or a
-setting the job refuses, prints one line naming the value and what is allowed, and exits 2
+A subcommand's module (`lab.commands.<name>`) is imported only when it is dispatched, so
+`lab --help` answers at once. Its settings dataclass (`<Name>Settings`) becomes its options (see
+`lab.commands.settings`); its `main(settings)` does the job. A mistake on the command line, or
+a setting the job refuses, prints one line naming the value and what is allowed, and exits 2
 (with LAB_DEBUG=1 in the environment, a refused setting shows its traceback instead).
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
-import dataclasses
-import inspect
-import itertools
+import importlib
 import os
 import sys
-import textwrap
-import types
-import typing
-from collections.abc import Callable, Sequence
-from typing import Any, NoReturn
+from collections.abc import Sequence
+from typing import NoReturn
 
-from lab import demo, gui, replay, report, run, sweep, train
+import lab
+from lab.commands.settings import add_settings
 
-COMMANDS: dict[str, tuple[type, Callable[[Any], None]]] = {
-    "run": (run.RunCommand, run.run),
-    "sweep": (sweep.SweepCommand, sweep.sweep),
-    "replay": (replay.ReplayCommand, replay.replay),
-    "report": (report.ReportCommand, report.report),
-    "train": (train.TrainCommand, train.train),
-    "demo": (demo.DemoSettings, demo.demo),
-    "gui": (gui.GuiCommand, gui.gui),
+COMMANDS = {
+    "run": "Algorithm 1 with one bandit: a recording and a summary",
+    "sweep": "the paper's grid (Table 1) x seeds, batched; resumes where it stopped",
+    "train": "learn a skill from pixels with soft DQN and add it to a library",
+    "gui": "the live web GUI: compose the skills by hand, watch the agent, run bandits",
+    "replay": "open a recording in the Rerun viewer",
+    "report": "figures and a table from run recordings (.rrd), offline",
+    "demo": "a layout and the composed oracle agent's choices for a few weights",
 }
+"""Each subcommand and its one-line summary, in the order `lab --help` lists them."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -46,73 +42,35 @@ def fail(message: str) -> NoReturn:
     raise SystemExit(2)
 
 
-def field_docs(cls: type) -> dict[str, str]:
-    """The docstring written under each field of a dataclass."""
-    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
-    docs = {}
-    for node, after in itertools.pairwise(body):
-        if (
-            isinstance(node, ast.AnnAssign)
-            and isinstance(node.target, ast.Name)
-            and isinstance(after, ast.Expr)
-            and isinstance(after.value, ast.Constant)
-            and isinstance(after.value.value, str)
-        ):
-            docs[node.target.id] = " ".join(after.value.value.split())
-    return docs
+def settings_class(name: str, module: object) -> type:
+    return getattr(module, f"{name.capitalize()}Settings")
 
 
-def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
-    """Options for every field of the settings dataclass `cls`."""
-    hints = typing.get_type_hints(cls)
-    docs = field_docs(cls)
-    for field in dataclasses.fields(cls):
-        kind, flag = hints[field.name], "--" + field.name.replace("_", "-")
-        if isinstance(kind, types.UnionType):  # `float | None`: optional, no default value
-            kind = next(arg for arg in typing.get_args(kind) if arg is not type(None))
-        options: dict[str, Any] = {"default": field.default, "dest": field.name}
-        shown = "" if field.default in (None, "") else f" (default: {field.default})"
-        options["help"] = f"{docs.get(field.name, '')}{shown}"
-        if field.metadata.get("positional"):
-            del options["dest"]
-            options["metavar"] = field.name.upper()
-            if typing.get_origin(kind) is tuple:
-                options.update(nargs="*", type=typing.get_args(kind)[0])
-            parser.add_argument(field.name, **options)
-            continue
-        if kind is bool:
-            options["action"] = argparse.BooleanOptionalAction
-        elif typing.get_origin(kind) is typing.Literal:
-            options["choices"] = typing.get_args(kind)
-            options["type"] = type(options["choices"][0])
-        elif typing.get_origin(kind) is tuple:
-            options.update(nargs="+", type=typing.get_args(kind)[0])
-        else:
-            options["type"] = kind
-        parser.add_argument(flag, **options)
-
-
-def parser() -> argparse.ArgumentParser:
-    """The whole command line."""
+def main(argv: Sequence[str] | None = None) -> None:
+    """Run `lab COMMAND [OPTIONS]`."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     top = _Parser(
         prog="lab",
         description="The composition lab: entropy-regularised skills composed by Eq. 9, "
         "their weights learned by bandits, every run recorded for Rerun.",
     )
+    top.add_argument("--version", action="version", version=f"lab {lab.__version__}")
     commands = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
-    for name, (settings, job) in COMMANDS.items():
-        summary = (job.__doc__ or "").splitlines()[0]
-        add_settings(commands.add_parser(name, help=summary, description=summary), settings)
-    return top
-
-
-def main(argv: Sequence[str] | None = None) -> None:
-    """Run `lab COMMAND [OPTIONS]`."""
-    args = vars(parser().parse_args(argv))
-    settings, job = COMMANDS[args.pop("command")]
+    chosen = next((arg for arg in argv if not arg.startswith("-")), None)
+    for name, summary in COMMANDS.items():
+        sub = commands.add_parser(name, help=summary, description=summary)
+        if name == chosen:
+            module = importlib.import_module(f"lab.commands.{name}")
+            add_settings(sub, settings_class(name, module))
+    args = vars(top.parse_args(argv))
+    name = args.pop("command")
+    module = importlib.import_module(f"lab.commands.{name}")
     try:
-        job(settings(**{key: tuple(v) if isinstance(v, list) else v for key, v in args.items()}))
+        settings = settings_class(name, module)(
+            **{key: tuple(v) if isinstance(v, list) else v for key, v in args.items()}
+        )
+        module.main(settings)
     except (ValueError, FileNotFoundError, RuntimeError) as error:
         if os.environ.get("LAB_DEBUG"):
             raise

@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lab
-from lab.game import (
+from lab.env.game import (
     AGENT_COLOUR,
     COLOURS,
     FREE_CELLS,
@@ -163,7 +163,7 @@ def test_unknown_tasks_and_bad_settings_are_refused_with_the_valid_choices():
         make("red_circle")
     with pytest.raises(ValueError, match="max_steps must be a whole number >= 1, got 0"):
         make(max_steps=0)
-    with pytest.raises(ValueError, match="action must be an int in 0..4, got 5"):
+    with pytest.raises(ValueError, match=r"action must be an integer in 0..4 \(.*\), got 5"):
         fixed().step(5)
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lab.game import FREE_CELLS, N_FREE, NEXT_CELL, PICKUP, random_layouts, task_rewards
+from lab.env.game import FREE_CELLS, N_FREE, NEXT_CELL, PICKUP, random_layouts, task_rewards
 from lab.oracle import DISTANCES, greedy_returns, shortest_path_values, soft_value_iteration
 from skills import compose
 
@@ -121,7 +121,7 @@ def test_greedy_returns_equal_playing_the_policy_in_the_env():
     import gymnasium as gym
 
     import lab
-    from lab.game import FREE_INDEX
+    from lab.env.game import FREE_INDEX
 
     batch = layouts(30, seed=3)
     values = np.array([1.0, -1.0, -1.0, 0.4, -1.0, -1.0])
@@ -139,10 +139,10 @@ def test_greedy_returns_equal_playing_the_policy_in_the_env():
             action = int(q[i, FREE_INDEX[env.unwrapped.state[0]]].argmax())
             _, _, terminated, truncated, info = env.step(action)
             picked = info["collected"]
-            total += values[list(lab.game.OBJECTS).index(picked)] if picked else -0.1
+            total += values[list(lab.env.game.OBJECTS).index(picked)] if picked else -0.1
             done = terminated or truncated
         assert (steps[i], collected[i]) == (
             info["steps"],
-            -1 if picked is None else list(lab.game.OBJECTS).index(picked),
+            -1 if picked is None else list(lab.env.game.OBJECTS).index(picked),
         )
         assert returns[i] == pytest.approx(total, abs=1e-12)

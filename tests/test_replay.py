@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from lab.recording import RunRecording
-from lab.replay import ReplayCommand, has_display, replay, rerun_binary, viewer_argv
+from lab.commands.replay import ReplaySettings, main
+from lab.record.viewer import has_display, rerun_binary, viewer_argv
+from lab.record.writer import RunRecording
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -81,8 +82,8 @@ def test_without_a_display_the_web_viewer_serves_on_loopback_until_ctrl_c(
 ):
     port, grpc_port = free_ports(2)
     code = (
-        "from lab.replay import ReplayCommand, replay; "
-        f"replay(ReplayCommand({str(recording)!r}, port={port}, grpc_port={grpc_port}))"
+        "from lab.commands.replay import ReplaySettings, main; "
+        f"main(ReplaySettings({str(recording)!r}, port={port}, grpc_port={grpc_port}))"
     )
     log = tmp_path / "viewer.log"
     with log.open("w") as stderr:
@@ -124,10 +125,9 @@ def test_without_a_display_the_web_viewer_serves_on_loopback_until_ctrl_c(
 
 
 def test_the_native_viewer_is_used_where_there_is_a_display(recording, monkeypatch):
-    command = ReplayCommand(str(recording), port=9191, grpc_port=9292)
-    native = viewer_argv(command, web=False)
+    native = viewer_argv(recording, grpc_port=9292, web_port=None)
     assert native == [str(rerun_binary()), str(recording), "--bind", "127.0.0.1", "--port", "9292"]
-    web = viewer_argv(command, web=True)
+    web = viewer_argv(recording, grpc_port=9292, web_port=9191)
     assert web == [*native, "--web-viewer", "--web-viewer-port", "9191"]
     with open(native[0], "rb") as binary:
         assert binary.read(2) != b"#!"  # the binary itself, not a script around it
@@ -140,20 +140,20 @@ def test_the_native_viewer_is_used_where_there_is_a_display(recording, monkeypat
 
 def test_bad_paths_and_ports_are_refused_before_anything_starts(recording, tmp_path):
     with pytest.raises(ValueError, match="give the recording"):
-        ReplayCommand()
+        ReplaySettings()
     with pytest.raises(FileNotFoundError, match="no such recording file: .*missing.rrd"):
-        replay(ReplayCommand(str(tmp_path / "missing.rrd")))
+        main(ReplaySettings(str(tmp_path / "missing.rrd")))
     (tmp_path / "notes.txt").write_text("not a recording")
     for path in (tmp_path / "notes.txt", tmp_path):
         with pytest.raises(ValueError, match=f"a recording is an .rrd file, got {path}"):
-            replay(ReplayCommand(str(path)))
+            main(ReplaySettings(str(path)))
     with pytest.raises(ValueError, match="--port must be a port in 1..65535, got 0"):
-        ReplayCommand(str(recording), port=0)
+        ReplaySettings(str(recording), port=0)
     with pytest.raises(ValueError, match="--port and --grpc-port must differ, both are 9000"):
-        ReplayCommand(str(recording), port=9000, grpc_port=9000)
+        ReplaySettings(str(recording), port=9000, grpc_port=9000)
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
         with pytest.raises(ValueError, match=f"--port {port}: 127.0.0.1:{port} is taken"):
-            replay(ReplayCommand(str(recording), port=port, grpc_port=free_ports(1)[0], web=True))
+            main(ReplaySettings(str(recording), port=port, grpc_port=free_ports(1)[0], web=True))

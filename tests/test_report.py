@@ -18,8 +18,9 @@ import rerun as rr
 from matplotlib.image import imread
 from rerun.chunk import RrdReader
 
-from lab.recording import RunRecording
-from lab.report import ReportCommand, read_run, report
+from lab.commands.report import ReportSettings, main
+from lab.record.reader import read_run
+from lab.record.writer import RunRecording
 
 SKILLS = ["purple_circle", "beige_square"]
 GRID = np.linspace(0.0, 1.0, 11)  # the first skill's weight of each of the 11 arms
@@ -142,7 +143,11 @@ def expected_rates(setting: str, killed: bool) -> str:
     tenths = [max(1, len(r) // 10) for r in regrets]
     first = [r[k - 1] / k for r, k in zip(regrets, tenths, strict=True)]
     last = [(r[-1] - r[-1 - k]) / k for r, k in zip(regrets, tenths, strict=True)]
-    return " → ".join(f"{np.mean(v):.3f} ± {np.std(v):.3f}" for v in (first, last))
+    return " → ".join(f"{np.mean(v):.4f} ± {np.std(v):.4f}" for v in (first, last))
+
+
+DIGITS = {"mean_reward": 4, "regret": 2, "estimate": 3}
+"""The decimals the table gives each column."""
 
 
 def expected(setting: str, series: str, killed: bool) -> str:
@@ -150,7 +155,8 @@ def expected(setting: str, series: str, killed: bool) -> str:
     finals = [synthetic(setting, seed)[series][-1] for seed in SEEDS]
     if killed:
         finals.append(synthetic(setting, 3)[series][KILLED_AT - 1])
-    return f"{np.mean(finals):.3f} ± {np.std(finals):.3f}"
+    digits = DIGITS[series]
+    return f"{np.mean(finals):.{digits}f} ± {np.std(finals):.{digits}f}"
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +187,7 @@ def reported(recordings, tmp_path_factory) -> tuple[Path, str, str]:
     out = tmp_path_factory.mktemp("report")
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        report(ReportCommand(paths=(str(recordings),), out=str(out)))
+        main(ReportSettings(paths=(str(recordings),), out=str(out)))
     return out, stdout.getvalue(), stderr.getvalue()
 
 
@@ -236,8 +242,8 @@ def test_the_table_has_a_row_per_setting_with_the_numbers_of_the_runs(reported):
         assert row[5] == expected(setting, "mean_reward", killed=killed)
         assert row[6] == expected(setting, "regret", killed=killed)
         assert row[7] == expected_rates(setting, killed=killed)
-        assert row[8] == expected(setting, "estimate", killed=killed)
-        assert row[9] == ("—" if bandit == "linucb" else "0.500")
+        assert row[8] == ("—" if bandit == "linucb" else expected(setting, "estimate", killed))
+        assert row[9] == ("—" if bandit == "linucb" else "0.50")
     assert stdout == f"report of 16 runs in 5 settings: {out / 'report.md'}\n"
 
 
@@ -255,7 +261,8 @@ def test_each_bad_file_is_one_line_on_stderr_and_named_in_the_report(reported, r
     assert lines[3].startswith(f"skipped {truncated}: truncated mid-message (")
     assert "exceeds file size" in lines[3] and "rerun rrd optimize --continue-on-error" in lines[3]
     markdown = (out / "report.md").read_text()
-    assert markdown.count("\n- ") == 4 and str(truncated) in markdown
+    files_not_read = markdown[markdown.index("## Files not read") :]
+    assert files_not_read.count("\n- ") == 4 and str(truncated) in files_not_read
 
 
 def test_figures_are_valid_pngs_embedded_in_the_report(reported):
@@ -271,7 +278,7 @@ def test_figures_are_valid_pngs_embedded_in_the_report(reported):
 
 def test_without_continuous_bandits_there_is_no_estimates_figure(recordings, tmp_path, capsys):
     (tmp_path / "estimates.png").write_bytes(b"stale")
-    report(ReportCommand(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path)))
+    main(ReportSettings(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path)))
     assert not (tmp_path / "estimates.png").exists()
     assert {p.name for p in tmp_path.iterdir()} == {
         "bandits.png",
@@ -287,12 +294,12 @@ def test_without_continuous_bandits_there_is_no_estimates_figure(recordings, tmp
 
 def test_nothing_readable_is_a_clear_error(recordings, tmp_path, capsys):
     with pytest.raises(ValueError, match=f"no .rrd files in {tmp_path}"):
-        report(ReportCommand(paths=(str(tmp_path),), out=str(tmp_path / "out")))
+        main(ReportSettings(paths=(str(tmp_path),), out=str(tmp_path / "out")))
     with pytest.raises(ValueError, match="none of the 1 recordings in .*garbage.rrd could be read"):
-        report(ReportCommand(paths=(str(recordings / "garbage.rrd"),), out=str(tmp_path)))
+        main(ReportSettings(paths=(str(recordings / "garbage.rrd"),), out=str(tmp_path)))
     assert capsys.readouterr().err.count("\n") == 1
     with pytest.raises(FileNotFoundError, match="no such recording file or directory: nowhere"):
-        report(ReportCommand(paths=("nowhere",), out=str(tmp_path)))
+        main(ReportSettings(paths=("nowhere",), out=str(tmp_path)))
 
 
 def test_a_file_cut_mid_message_is_read_up_to_the_cut(recordings, tmp_path):

@@ -1,5 +1,5 @@
-"""Algorithm 1 (`lab.run`): runs together equal runs alone, the truth is exact, recordings hold
-the design's entity paths, and killed or interrupted runs leave readable files."""
+"""Algorithm 1 (`lab.loop.runs.Runs`): runs together equal runs alone, the truth is exact,
+recordings hold the design's entity paths, and killed or interrupted runs leave readable files."""
 
 import json
 import os
@@ -13,11 +13,13 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from lab.evaluate import play_greedy
-from lab.preferences import Preference
-from lab.report import read_run
-from lab.run import Runs, RunSpec, load_source
-from lab.truth import Truth
+from lab.loop.preferences import Preference
+from lab.loop.runs import Runs
+from lab.loop.sources import load_source
+from lab.loop.specs import RunSpec
+from lab.loop.truth import Truth
+from lab.oracle.evaluate import play_greedy
+from lab.record.reader import read_run
 from skills import compose
 
 ORACLE = load_source("oracle")
@@ -158,9 +160,13 @@ def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (("--bandit", "ucb", "--rho", "0.5"), "ucb takes no --rho; its parameters: --alpha"),
-        (("--bandit", "linucb"), "needs --preset paper-contextual"),
-        (("--bandit", "hoo", "--rho", "1.5"), "rho"),
+        (
+            ("--bandit", "ucb", "--param", "rho=0.5"),
+            "ucb takes no parameter 'rho'; its parameters: alpha, arms, ties",
+        ),
+        (("--bandit", "ucb", "--param", "alpha"), "is written NAME=VALUE, got 'alpha'"),
+        (("--bandit", "linucb", "--preset", "paper"), "needs --preset paper-contextual"),
+        (("--bandit", "hoo", "--param", "rho=1.5"), "rho"),
         (("--skills", "/no/such/dir"), "--skills must be shipped, oracle or a skill directory"),
     ],
 )

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import skills
-from lab.game import draw_layouts, random_layouts
+from lab.env.game import draw_layouts, random_layouts
 from skills.network import Architecture, CellQNetwork
 
 FRAMES = draw_layouts(random_layouts(np.random.default_rng(0), 6))

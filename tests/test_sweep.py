@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from lab.cli import main
-from lab.report import read_run
-from lab.sweep import TABLE_1, SweepCommand
+from lab.commands.sweep import SweepSettings
+from lab.loop.paper import TABLE_1
+from lab.record.reader import read_run
 
 SMALL = [
     "--algorithms", "hoo", "linucb", "--settings", "2", "--seeds", "0", "43",
@@ -124,7 +125,7 @@ def test_a_sweep_refuses_a_directory_of_another_sweep(small, capsys):
 )
 def test_bad_settings_are_refused_with_the_value(settings, message):
     with pytest.raises(ValueError, match=message):
-        SweepCommand(**settings)
+        SweepSettings(**settings)
 
 
 def test_the_grid_is_table_1():

@@ -9,9 +9,9 @@ import torch
 
 import lab
 import skills
-from lab.collect_vector_env import CollectVectorEnv
-from lab.evaluate import play_greedy
-from lab.game import OBJECTS, random_layouts
+from lab.env.game import OBJECTS, random_layouts
+from lab.env.vector import CollectVectorEnv
+from lab.oracle.evaluate import play_greedy
 from skills.replay import ReplayBuffer
 from skills.train import Experience, soft_target
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import lab
-from lab.collect_vector_env import CollectVectorEnv
+from lab.env.vector import CollectVectorEnv
 
 N = 8
 

@@ -18,11 +18,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lab.game import OBJECTS, STEP_REWARD
+import bandits
+from lab.env.game import OBJECTS, STEP_REWARD
 
 PRESETS = ("paper", "paper-contextual")
 CONTEXT_DIM = 100
 CONTEXT_HIGH = 5.0
+
+
+def preset_for(bandit: str) -> str:
+    """The paper's preset of a bandit: paper-contextual for a contextual one, else paper."""
+    return "paper-contextual" if bandit in bandits.CONTEXTUAL else "paper"
 
 
 @dataclass(frozen=True)
@@ -50,7 +56,7 @@ class Preference:
         return rng.uniform(0.0, CONTEXT_HIGH, CONTEXT_DIM) if self.contextual else None
 
     def values(self, context: np.ndarray | None = None) -> np.ndarray:
-        """v(o) for the six objects, in the order of `lab.game.OBJECTS`."""
+        """v(o) for the six objects, in the order of `lab.env.game.OBJECTS`."""
         values = np.full(len(OBJECTS), -1.0)
         purple, beige = OBJECTS.index("purple_circle"), OBJECTS.index("beige_square")
         if not self.contextual:

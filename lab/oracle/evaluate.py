@@ -14,9 +14,9 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
-from lab import ENV_ID
-from lab.game import FREE_CELLS, FREE_INDEX, N_FREE, draw_layouts, task_rewards
-from lab.oracle import shortest_path_values, soft_value_iteration
+from lab.env import ENV_ID
+from lab.env.game import FREE_CELLS, FREE_INDEX, N_FREE, draw_layouts, task_rewards
+from lab.oracle.exact import shortest_path_values, soft_value_iteration
 
 QFunction = Callable[[np.ndarray], np.ndarray]
 """Frames uint8 [B, 84, 84, 3] to Q-values [B, 5]."""

@@ -23,8 +23,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from lab.collect_env import check_max_steps
-from lab.game import (
+from lab.env.collect import check_max_steps
+from lab.env.game import (
     FRAME_SHAPE,
     N_ACTIONS,
     N_OBJECTS,
@@ -44,6 +44,8 @@ class CollectVectorEnv(VectorEnv):
         num_envs: how many games.
         task: the goal objects, as for `CollectEnv`.
         max_steps: steps after which an episode that has not terminated is truncated.
+        max_episode_steps: gymnasium's name for a step limit (`gym.make_vec(...,
+            max_episode_steps=N)`, as `gym.make` takes it): the lower of the two limits applies.
         render_mode: None or "rgb_array" (`render()` then returns the N current frames).
         copy: return a fresh array of frames from `reset` and `step`; with False, a read-only
             view of the env's own buffer, which the next step rewrites in place.
@@ -51,9 +53,11 @@ class CollectVectorEnv(VectorEnv):
 
     `reset(options={"layout": cells})` fixes the layouts: one layout for every game, or [N, 7];
     `options={"reset_mask": mask}` resets only the games where the mask is True. `info` holds
-    "steps" [N] and "collected" [N]: the index in `lab.game.OBJECTS` of the object each game
-    picked up this step, -1 where none. `state` is the compact state: the layouts [N, 7];
-    `draw` turns compact states back into frames (replay buffers store states, not frames).
+    "steps" [N] and "collected" [N]: the index in `lab.env.game.OBJECTS` of the object each game
+    picked up this step, -1 where none; with gymnasium's masks "_steps" (every game) and
+    "_collected" (the games that picked something up). `state` is the compact state: the
+    layouts [N, 7]; `draw` turns compact states back into frames (replay buffers store states,
+    not frames).
     """
 
     metadata = {  # noqa: RUF012
@@ -67,6 +71,7 @@ class CollectVectorEnv(VectorEnv):
         num_envs: int,
         task: str = "purple_circle",
         max_steps: int = 1000,
+        max_episode_steps: int | None = None,
         render_mode: str | None = None,
         copy: bool = True,
         autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
@@ -79,6 +84,8 @@ class CollectVectorEnv(VectorEnv):
         self.task = "|".join(parse_task(task))
         self.object_rewards = task_rewards(task)
         self.max_steps = check_max_steps(max_steps)
+        if max_episode_steps is not None:
+            self.max_steps = min(self.max_steps, check_max_steps(max_episode_steps))
         self.render_mode = render_mode
         self.copy = copy
         modes = (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED)
@@ -139,8 +146,7 @@ class CollectVectorEnv(VectorEnv):
             self._games.place(games, self._check_layouts(layouts)[games])
             self._steps[games] = 0
         self._ended[games] = False
-        info = {"steps": self._steps.copy(), "collected": self._no_collection.copy()}
-        return self._frames(), info
+        return self._frames(), self._info(self._no_collection.copy())
 
     def step(
         self, actions: np.ndarray
@@ -170,13 +176,21 @@ class CollectVectorEnv(VectorEnv):
             self._ended = terminated | truncated
         else:
             self._ended |= terminated | truncated
-        info = {"steps": self._steps.copy(), "collected": collected}
-        return self._frames(), rewards, terminated, truncated, info
+        return self._frames(), rewards, terminated, truncated, self._info(collected)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
             return self._games.frames.copy()
         return None
+
+    def _info(self, collected: np.ndarray) -> dict[str, Any]:
+        """The step's info, with gymnasium's `_key` masks of the games each key holds."""
+        return {
+            "steps": self._steps.copy(),
+            "_steps": np.ones(self.num_envs, dtype=bool),
+            "collected": collected,
+            "_collected": collected >= 0,
+        }
 
     def _reset_games(self, games: np.ndarray) -> None:
         layouts = [random_layout(self._rngs[game]) for game in games]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lab.game import (
+from lab.env.game import (
     FREE_CELLS,
     FREE_INDEX,
     N_ACTIONS,

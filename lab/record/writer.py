@@ -27,43 +27,27 @@ episodes). Entities:
     /q/<skill>, /q/composed   Image: the layout's value map, max_a Q of every cell (walls black)
 
 A recording is flushed after every iteration, so a killed run leaves a file readable up to
-its last finished iteration; `read_chunks` reads such a file back, even one cut mid-message. A
-run resumed from a checkpoint taken before iteration t rewrites its file with what it held
-before t and goes on from there (`RunRecording(..., keep_before=t)`).
+its last finished iteration; `lab.record.reader.read_chunks` reads such a file back, even one
+cut mid-message. A run resumed from a checkpoint taken before iteration t rewrites its file
+with what it held before t and goes on from there (`RunRecording(..., keep_before=t)`).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import tempfile
-import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
-from rerun.chunk import Chunk, RrdReader
 
-from lab.game import ACTION_NAMES, FREE_CELLS, SIZE
-from lab.replay import rerun_binary
+from lab.env.game import ACTION_NAMES
+from lab.record.palette import shade, value_map_image
+from lab.record.reader import rows_before
 
 APP_ID = "composition-lab"
-MAP_SCALE = 8  # each cell of a value map is drawn as MAP_SCALE x MAP_SCALE pixels
-
-
-def value_map_image(values: np.ndarray, low: float, high: float) -> np.ndarray:
-    """An RGB image of per-free-cell values [58] (blue low, yellow high; walls black)."""
-    grid = np.full(SIZE * SIZE, np.nan)
-    grid[FREE_CELLS] = values
-    level = np.clip((grid - low) / max(high - low, 1e-9), 0.0, 1.0)
-    rgb = np.stack([255 * level, 200 * level + 40 * (1 - level), 255 * (1 - level)], axis=-1)
-    rgb[np.isnan(grid)] = 0
-    image = rgb.reshape(SIZE, SIZE, 3).astype(np.uint8)
-    return image.repeat(MAP_SCALE, axis=0).repeat(MAP_SCALE, axis=1)
 
 
 def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blueprint:
@@ -96,53 +80,6 @@ def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blue
     )
 
 
-def read_chunks(path: str | Path, content: list[str] | None = None) -> list[Chunk]:
-    """The chunks of a recording (of the entities `content` names), with or without a footer.
-
-    A file cut mid-message (a run killed while writing) is refused whole by the reader; what
-    precedes the cut is then read from a copy that `rerun rrd optimize --continue-on-error`
-    writes. Raises the reader's error when even that fails.
-    """
-    path = Path(path)
-    try:
-        return _read_chunks(path, content)
-    except (RuntimeError, ValueError) as error:
-        if "exceeds file size" not in str(error):
-            raise
-        with tempfile.TemporaryDirectory() as scratch:
-            try:
-                return _read_chunks(_recovered_prefix(path, Path(scratch)), content)
-            except (RuntimeError, ValueError, subprocess.CalledProcessError):
-                raise error from None
-
-
-def _read_chunks(path: Path, content: list[str] | None) -> list[Chunk]:
-    with warnings.catch_warnings():
-        # A killed run's file has no footer; the stream reads it all the same.
-        warnings.filterwarnings("ignore", message="RRD file has no footer")
-        stream = RrdReader(path).stream()
-        if content is not None:
-            stream = stream.filter(content=content)
-        return list(stream.collect().stream())
-
-
-def _recovered_prefix(path: Path, scratch: Path) -> Path:
-    fixed = scratch / "recovered.rrd"
-    env = {**os.environ, "XDG_CONFIG_HOME": str(scratch), "XDG_DATA_HOME": str(scratch)}
-    command = [str(rerun_binary()), "rrd", "optimize", "--continue-on-error", str(path)]
-    subprocess.run(
-        [*command, "-o", str(fixed)], check=True, capture_output=True, env=env, timeout=120
-    )
-    return fixed
-
-
-def _before(chunk: Chunk, iteration: int) -> list[Chunk]:
-    """The rows of a temporal chunk logged before `iteration`."""
-    batch = chunk.to_record_batch()
-    kept = batch.filter(pc.less(batch.column("iteration"), iteration))
-    return Chunk.from_record_batch(kept) if kept.num_rows else []
-
-
 class RunRecording:
     """Writes one run to one .rrd file; every method logs at the current iteration.
 
@@ -162,11 +99,8 @@ class RunRecording:
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        kept = []
-        if keep_before is not None and self.path.exists():
-            for chunk in read_chunks(self.path):
-                if not chunk.is_static and "iteration" in chunk.timeline_names:
-                    kept += _before(chunk, keep_before)
+        resumed = keep_before is not None and self.path.exists()
+        kept = rows_before(self.path, keep_before) if resumed else []
         self.skills: list[str] = list(config["skills"])
         batcher = (
             rr.ChunkBatcherConfig(flush_tick=3600.0, flush_num_bytes=64 << 20) if batched else None
@@ -240,14 +174,13 @@ class RunRecording:
         """HOO's `info()`: one box per node, its w interval on x and its depth on y."""
         lo, hi, depth = tree["lo"][:, 0], tree["hi"][:, 0], tree["depth"]
         mean = np.nan_to_num(tree["mean"], nan=0.0)
-        shade = np.clip((mean - mean.min()) / max(np.ptp(mean), 1e-9), 0, 1)
-        colours = np.stack([255 * shade, 80 + 100 * shade, 255 * (1 - shade)], axis=1)
+        colours = shade((mean - mean.min()) / max(np.ptp(mean), 1e-9))
         self.stream.log(
             "/bandit/hoo/tree",
             rr.Boxes2D(
                 centers=np.stack([(lo + hi) / 2, depth + 0.5], axis=1),
                 sizes=np.stack([hi - lo, np.full_like(lo, 0.9)], axis=1),
-                colors=colours.astype(np.uint8),
+                colors=colours,
             ),
             rr.AnyValues(
                 count=tree["count"].astype(np.float64),
@@ -295,3 +228,19 @@ class RunRecording:
     def close(self) -> None:
         self.flush()
         self.stream.disconnect()
+
+
+def training_curves(path: str | Path, task: str) -> Callable[[int, dict[str, float]], None]:
+    """A logger of training curves to the .rrd `path`: `log(env_step, {name: value})` writes
+    /train/<name> on the timeline `env_step`, flushed at once."""
+    stream = rr.RecordingStream(f"{APP_ID}-train", recording_id=f"train-{task}")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    stream.save(path)
+
+    def log(step: int, scalars: dict[str, float]) -> None:
+        stream.set_time("env_step", sequence=step)
+        for name, value in scalars.items():
+            stream.log(f"/train/{name}", rr.Scalars(value))
+        stream.flush()
+
+    return log

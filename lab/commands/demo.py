@@ -13,10 +13,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from lab import ENV_ID
-from lab.game import FREE_INDEX, OBJECTS, SIZE, WALL, parse_task, random_layouts, task_rewards
-from lab.oracle import greedy_returns, soft_value_iteration
-from skills import compose
+from lab.env import ENV_ID
+from lab.env.game import FREE_INDEX, OBJECTS, SIZE, WALL, parse_task, random_layouts, task_rewards
+from lab.oracle.exact import greedy_returns, soft_value_iteration
 
 SYMBOLS = dict(zip(OBJECTS, "PpBbLl", strict=True))
 
@@ -52,8 +51,10 @@ def board_text(layout: np.ndarray) -> str:
     return "\n".join("".join(row) for row in rows)
 
 
-def demo(settings: DemoSettings) -> None:
+def main(settings: DemoSettings) -> None:
     """Show a layout and the composed oracle agent's choices for a few weights."""
+    from skills import compose  # here, not above: `lab demo --help` needs no torch
+
     rng = np.random.default_rng(settings.seed)
     layouts = random_layouts(rng, settings.layouts)
     shown = layouts[:1]

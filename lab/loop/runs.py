@@ -1,4 +1,4 @@
-"""`lab run`: Algorithm 1 of the paper, streamed to a Rerun recording.
+"""Algorithm 1 of the paper over many runs at once (`Runs`), each streamed to a Rerun recording.
 
     for t = 1..T:
         w_t = bandit.select(x_t)            # x_t: the context, for contextual presets
@@ -10,79 +10,34 @@
 each skill per step serve all of them (over the distinct frames only: runs that share a seed
 share their layouts, and often their paths), and each run's results are identical to running
 it alone with its seed (its bandit, contexts, layouts and action sampling each draw from
-generators of that run's own). The truth (`lab.truth.Truth`) gives each iteration's regret
-against the oracle's best weight. Each run writes one .rrd (`lab.recording`), flushed every
+generators of that run's own). The truth (`lab.loop.truth.Truth`) gives each iteration's regret
+against the oracle's best weight. Each run writes one .rrd (`lab.record.writer`), flushed every
 iteration; `batched` runs hold what they log until `flush()` (a sweep flushes at its
-checkpoints).
-`state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes the runs
-exactly where they were (their recordings too).
+checkpoints). `state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes
+the runs exactly where they were (their recordings too).
 """
 
 from __future__ import annotations
 
-import functools
-import platform
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from importlib import metadata as package_metadata
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from tqdm import tqdm
 
 import bandits
+import lab
 import skills
 from bandits.arms import ArmsBandit
-from lab.collect_vector_env import CollectVectorEnv
-from lab.game import episode_returns
-from lab.preferences import PRESETS, Preference
-from lab.recording import RunRecording
-from lab.truth import GRID, DQNSkills, OracleSkills, SkillSource, Truth
-from skills.threads import DEFAULT_THREADS
-
-SKILLS = ("purple_circle", "beige_square")
-BANDIT_PARAMETERS = ("alpha", "tau", "gamma", "mu0", "sigma0", "v1", "rho", "R", "delta", "epsilon")
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One run of Algorithm 1: a bandit, its parameters, a seed, a preset."""
-
-    bandit: str
-    params: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0
-    preset: str = "paper"
-
-    @property
-    def name(self) -> str:
-        settings = "".join(f"-{k}{v:g}" for k, v in sorted(self.params.items()))
-        return f"{self.bandit}{settings}-{self.preset}-seed{self.seed}"
-
-
-@functools.cache
-def versions() -> dict[str, str]:
-    """The versions of the packages a run depends on (read once: parsing them is slow)."""
-    names = ("composition-lab", "numpy", "torch", "gymnasium", "rerun-sdk")
-    found = {}
-    for name in names:
-        try:
-            found[name] = package_metadata.version(name)
-        except package_metadata.PackageNotFoundError:
-            found[name] = "not installed"
-    return {**found, "python": platform.python_version()}
-
-
-def load_source(spec: str) -> SkillSource:
-    """`shipped`, `oracle` (at the shipped skills' tau) or a library directory."""
-    if spec == "oracle":
-        return OracleSkills(SKILLS, tau=skills.load(SKILLS[0]).tau)
-    if spec == "shipped":
-        return DQNSkills(SKILLS)
-    if not Path(spec).is_dir():
-        raise ValueError(f"--skills must be shipped, oracle or a skill directory; got {spec!r}")
-    return DQNSkills(SKILLS, library=spec)
+from lab.env.game import episode_returns
+from lab.env.vector import CollectVectorEnv
+from lab.loop.preferences import Preference
+from lab.loop.results import RunResult, regret_rates
+from lab.loop.sources import SkillSource
+from lab.loop.specs import RunSpec
+from lab.loop.truth import GRID, Truth
+from lab.record.writer import RunRecording
 
 
 class Runs:
@@ -114,6 +69,8 @@ class Runs:
         self.t = 0
         self.rewards: list[list[float]] = [[] for _ in specs]
         self.regret = np.zeros(len(specs))
+        """each run's cumulative regret; `regrets` holds it after every iteration"""
+        self.regrets: list[list[float]] = [[] for _ in specs]
         self.last_weights = np.full((len(source.names), len(specs)), np.nan)
         self.configs = [{**self.run_config(i), **(config or {})} for i in range(len(specs))]
         self.recordings = []
@@ -139,7 +96,7 @@ class Runs:
             "policy": self.policy,
             "max_steps": self.env.max_steps,
             "truth_layouts": len(self.truth.layouts),
-            "versions": versions(),
+            "versions": lab.versions(),
         }
         preference = self.preferences[i]
         if not preference.contextual:
@@ -183,10 +140,10 @@ class Runs:
             best = oracle["best_mean_reward"] if oracle else self.truth.best(values[i], cost)[1]
             self.regret[i] += best - self.truth.mean_return(w[0], values[i], cost)
             self.rewards[i].append(float(returns[i]))
+            self.regrets[i].append(float(self.regret[i]))
             if self.recordings[i]:
                 self._log_iteration(i, w, x)
-        if isinstance(self.source, OracleSkills):
-            self.source.forget()
+        self.source.forget()
         self.t += 1
 
     def _play(self, weights: np.ndarray, recorded: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +243,7 @@ class Runs:
                     "action_rng": self.action_rngs[i].bit_generator.state,
                     "env_rng": env_rngs[i],
                     "rewards": self.rewards[i],
-                    "regret": float(self.regret[i]),
+                    "regrets": self.regrets[i],
                     "recorded_steps": recording.step if recording else 0,
                 }
             )
@@ -308,145 +265,31 @@ class Runs:
                 self.recordings[i].at(self.t - 1)
         self.env.set_rng_states([run["env_rng"] for run in runs])
         self.rewards = [list(run["rewards"]) for run in runs]
-        self.regret = np.array([run["regret"] for run in runs], dtype=np.float64)
+        self.regrets = [list(run["regrets"]) for run in runs]
+        self.regret = np.array([r[-1] if r else 0.0 for r in self.regrets], dtype=np.float64)
+
+    def result(self, i: int) -> RunResult:
+        """Run i's setting and numbers now."""
+        spec, preference = self.specs[i], self.preferences[i]
+        first, last = regret_rates(np.array(self.regrets[i]))
+        return RunResult(
+            name=spec.name,
+            bandit=spec.bandit,
+            params=spec.params,
+            seed=spec.seed,
+            preset=spec.preset,
+            planned=int(self.configs[i].get("iterations", self.t)),
+            done=self.t,
+            mean_reward=float(np.mean(self.rewards[i])),
+            regret=float(self.regret[i]),
+            regret_first=first,
+            regret_last=last,
+            estimate=None if preference.contextual else float(self.bandits[i].best_weight()[0]),
+            best_weight=self.configs[i].get("oracle", {}).get("best_weight"),
+        )
 
     def close(self) -> None:
         self.flush()
         for recording in self.recordings:
             if recording:
                 recording.close()
-
-
-@dataclass(frozen=True)
-class RunCommand:
-    """Settings of `lab run`."""
-
-    bandit: Literal["ucb", "softmax", "exp3", "thompson", "zooming", "hoo", "linucb", "lints"] = (
-        "hoo"
-    )
-    """the bandit algorithm"""
-    iterations: int = 1000
-    """iterations of Algorithm 1 (episodes)"""
-    seed: int = 0
-    """seed of the bandit, the layouts, the contexts and the hidden preference function"""
-    preset: Literal["paper", "paper-contextual"] = "paper"
-    """the preferences: paper (both goal objects worth +1) or paper-contextual"""
-    skills: str = "shipped"
-    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
-    out: str = ""
-    """the recording's path (default: recordings/<run name>.rrd)"""
-    frames_every: int = 1
-    """record frames and value maps of every k-th episode (0: none)"""
-    max_steps: int = 1000
-    """step limit of an episode"""
-    policy: Literal["greedy", "boltzmann"] = "greedy"
-    """act greedily on the composed Q, or sample from its Boltzmann policy at the skills' tau"""
-    threads: int = DEFAULT_THREADS
-    """torch threads"""
-    truth_layouts: int = 1000
-    """fixed random layouts behind the oracle's expected returns"""
-    progress: bool = True
-    """show a progress bar"""
-    alpha: float | None = None
-    """UCB, Zooming, LinUCB: exploration weight alpha"""
-    tau: float | None = None
-    """Softmax: temperature tau"""
-    gamma: float | None = None
-    """Exp3: exploration rate gamma"""
-    mu0: float | None = None
-    """Thompson: prior mean of every arm"""
-    sigma0: float | None = None
-    """Thompson: prior standard deviation"""
-    v1: float | None = None
-    """HOO: smoothness v1"""
-    rho: float | None = None
-    """HOO: smoothness rho"""
-    R: float | None = None
-    """LinTS: reward noise scale R"""
-    delta: float | None = None
-    """LinTS: confidence delta"""
-    epsilon: float | None = None
-    """LinTS: epsilon"""
-
-    def params(self) -> dict[str, float]:
-        given = {name: getattr(self, name) for name in BANDIT_PARAMETERS}
-        given = {name: value for name, value in given.items() if value is not None}
-        allowed = bandits.defaults(self.bandit)
-        wrong = sorted(set(given) - set(allowed))
-        if wrong:
-            takes = ", ".join(f"--{p}" for p in allowed if p in BANDIT_PARAMETERS) or "none"
-            raise ValueError(
-                f"{self.bandit} takes no --{', --'.join(wrong)}; its parameters: {takes}"
-            )
-        return given
-
-    def __post_init__(self) -> None:
-        if self.iterations < 1:
-            raise ValueError(f"--iterations must be >= 1, got {self.iterations}")
-        if self.frames_every < 0:
-            raise ValueError(f"--frames-every must be >= 0, got {self.frames_every}")
-        if self.preset not in PRESETS:
-            raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
-        contextual = self.bandit in bandits.CONTEXTUAL
-        if contextual != (self.preset == "paper-contextual"):
-            raise ValueError(
-                f"--bandit {self.bandit} needs --preset "
-                f"{'paper-contextual' if contextual else 'paper'} (only contextual bandits see x)"
-            )
-        bandits.make(self.bandit, seed=self.seed, **self.params())  # refuses bad parameters now
-
-
-def run(command: RunCommand) -> None:
-    """Run Algorithm 1 with one bandit; write recordings/<name>.rrd and print a summary."""
-    spec = RunSpec(command.bandit, command.params(), command.seed, command.preset)
-    path = Path(command.out) if command.out else Path("recordings") / f"{spec.name}.rrd"
-    with skills.use_threads(command.threads):
-        source = load_source(command.skills)
-        truth = Truth(source, command.truth_layouts, command.max_steps)
-        every = command.frames_every
-        runs = Runs(
-            [spec],
-            source,
-            truth,
-            command.max_steps,
-            command.policy,
-            record_to=lambda s: path,
-            frames=lambda t: every > 0 and t % every == 0,
-            config={"iterations": command.iterations, "command": command_line(command)},
-        )
-        bar = tqdm(range(command.iterations), disable=not command.progress, unit="it")
-        try:
-            for _ in bar:
-                runs.step_all()
-                mean, w = np.mean(runs.rewards[0]), runs.last_weights[0, 0]
-                bar.set_postfix(mean=f"{mean:.4f}", w=f"{w:.3f}", refresh=False)
-        except KeyboardInterrupt:
-            bar.close()
-            print(f"\nstopped after {runs.t} iterations")
-        finally:
-            runs.close()
-    print_summary(runs, path)
-
-
-def command_line(command: RunCommand) -> str:
-    parts = ["lab", "run"]
-    for name, value in command.__dict__.items():
-        if value is not None and name not in ("progress",) and value != "":
-            parts += [f"--{name.replace('_', '-')}", str(value)]
-    return " ".join(parts)
-
-
-def print_summary(runs: Runs, path: Path) -> None:
-    spec, bandit, rewards = runs.specs[0], runs.bandits[0], runs.rewards[0]
-    params = ", ".join(f"{k}={v}" for k, v in bandit.params.items())
-    print(f"{spec.bandit} ({params}), preset {spec.preset}, seed {spec.seed}: {runs.t} iterations")
-    if rewards:
-        print(f"  mean reward {np.mean(rewards):.4f}; final cumulative regret {runs.regret[0]:.2f}")
-    oracle = runs.configs[0].get("oracle")
-    if oracle:
-        estimate = bandit.best_weight(None)[0]
-        print(
-            f"  best-weight estimate w = {estimate:.3f}; the oracle's best w* = "
-            f"{oracle['best_weight']:.2f} (expected return {oracle['best_mean_reward']:.4f})"
-        )
-    print(f"  recording: {path}\n  view it:   lab replay {path}")

@@ -9,23 +9,31 @@ command that made it and its evaluation on `--eval-layouts` random layouts drawn
 
 from __future__ import annotations
 
-import shlex
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import skills
-from lab import ENV_ID
-from lab.evaluate import evaluate_skill
-from lab.game import FRAME_SHAPE, GOAL_REWARD, OTHER_REWARD, STEP_REWARD, parse_task, random_layouts
+from lab.commands.settings import command_line
+from lab.env import ENV_ID
+from lab.env.game import (
+    FRAME_SHAPE,
+    GOAL_REWARD,
+    OTHER_REWARD,
+    STEP_REWARD,
+    parse_task,
+    random_layouts,
+)
+from lab.oracle.evaluate import evaluate_skill
+from lab.record.writer import training_curves
 
 EVAL_SEED_OFFSET = 10**6
 
 
 @dataclass(frozen=True)
-class TrainCommand:
+class TrainSettings:
     """Settings of `lab train`."""
 
     task: str = "purple_circle"
@@ -62,45 +70,41 @@ class TrainCommand:
 
     def command(self) -> str:
         """The command line that reproduces this training."""
-        parts = ["lab", "train"]
-        for field in fields(self):
-            if field.name not in ("out", "record", "progress", "eval_layouts"):
-                parts += [f"--{field.name.replace('_', '-')}", str(getattr(self, field.name))]
-        return shlex.join(parts)
+        return command_line("train", self, leave_out=("out", "record", "progress", "eval_layouts"))
 
 
-def train(command: TrainCommand) -> None:
+def main(settings: TrainSettings) -> None:
     """Learn a skill from pixels with soft DQN and add it to a library."""
-    settings = skills.TrainSettings(
-        steps=command.steps,
-        seed=command.seed,
-        envs=command.envs,
-        tau=command.tau,
-        updates_per_step=command.updates_per_step,
-        threads=command.threads,
+    hyperparameters = skills.TrainSettings(
+        steps=settings.steps,
+        seed=settings.seed,
+        envs=settings.envs,
+        tau=settings.tau,
+        updates_per_step=settings.updates_per_step,
+        threads=settings.threads,
     )
-    task = "|".join(parse_task(command.task))
+    task = "|".join(parse_task(settings.task))
 
     def make_env(n: int) -> gym.vector.VectorEnv:
-        return gym.make_vec(ENV_ID, num_envs=n, task=task, max_steps=command.episode_steps)
+        return gym.make_vec(ENV_ID, num_envs=n, task=task, max_steps=settings.episode_steps)
 
     metadata = {
         "task": task,
-        "env": {"id": ENV_ID, "episode_steps": command.episode_steps},
+        "env": {"id": ENV_ID, "episode_steps": settings.episode_steps},
         "reward": {"step": STEP_REWARD, "goal": GOAL_REWARD, "other": OTHER_REWARD},
         "observation": {"shape": list(FRAME_SHAPE), "dtype": "uint8"},
-        "command": command.command(),
+        "command": settings.command(),
     }
-    log = _curve_logger(command.record, task) if command.record else None
-    skill = skills.train(make_env, settings, metadata, progress=command.progress, log=log)
-    eval_rng = np.random.default_rng(EVAL_SEED_OFFSET + command.seed)
-    layouts = random_layouts(eval_rng, command.eval_layouts)
-    with skills.use_threads(command.threads):
+    log = training_curves(settings.record, task) if settings.record else None
+    skill = skills.train(make_env, hyperparameters, metadata, progress=settings.progress, log=log)
+    eval_rng = np.random.default_rng(EVAL_SEED_OFFSET + settings.seed)
+    layouts = random_layouts(eval_rng, settings.eval_layouts)
+    with skills.use_threads(settings.threads):
         scores = evaluate_skill(
             lambda frames: skill.q(frames).numpy(), task, skill.tau, skill.gamma, layouts
         )
     skill.metadata["evaluation"] = scores
-    path = skills.save(skill, Path(command.out) / task)
+    path = skills.save(skill, Path(settings.out) / task)
     record = skill.metadata["training"]
     print(
         f"{task}: {record['env_steps']} env steps, {record['updates']} updates in "
@@ -109,19 +113,3 @@ def train(command: TrainCommand) -> None:
         f"{scores['optimal_mean_return']:.4f}), mean |Q - Q*| {scores['mean_abs_q_error']:.4f}"
     )
     print(f"wrote {path}")
-
-
-def _curve_logger(path: str, task: str):
-    import rerun as rr
-
-    stream = rr.RecordingStream("composition-lab-train", recording_id=f"train-{task}")
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    stream.save(path)
-
-    def log(step: int, scalars: dict[str, float]) -> None:
-        stream.set_time("env_step", sequence=step)
-        for name, value in scalars.items():
-            stream.log(f"/train/{name}", rr.Scalars(value))
-        stream.flush()
-
-    return log

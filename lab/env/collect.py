@@ -1,22 +1,25 @@
 """`lab/Collect-v0`: the pixel "collect objects" game as a gymnasium env, one game.
 
-The rules are those of `lab.game` (and ../shared/DESIGN.md): a 10 x 10 board, six objects, moves
+The rules are those of `lab.env.game` (and ../shared/DESIGN.md): a 10 x 10 board, six objects, moves
 and a pickup action; picking up any object ends the episode. A base task is a set of goal
 objects: every step gives -0.1, except a pickup, which gives +1 for a goal object and -1 for any
 other instead. The episode is truncated after `max_steps` steps that did not terminate.
 
-Observations are RGB uint8 frames of 84 x 84 x 3; `render()` returns the same frame.
+Observations are RGB uint8 frames of 84 x 84 x 3; `render()` returns the same frame. `step`
+takes any action `action_space.contains` accepts (an int, a numpy integer, a 0-d integer array
+such as Stable-Baselines3's `predict` returns) and 0-d integer tensors.
 """
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lab.game import (
+from lab.env.game import (
     FRAME_SHAPE,
     N_ACTIONS,
     OBJECTS,
@@ -37,6 +40,20 @@ def check_max_steps(max_steps: int) -> int:
     return int(max_steps)
 
 
+def check_action(action: Any) -> int:
+    """One action as an int: any integer scalar in 0..4, a 0-d array or tensor included."""
+    try:
+        index = operator.index(action)  # int, numpy integer, 0-d integer array or tensor
+    except TypeError:
+        index = None
+    if index is None or getattr(action, "ndim", 0) != 0 or not 0 <= index < N_ACTIONS:
+        raise ValueError(
+            f"action must be an integer in 0..{N_ACTIONS - 1} (an int, a numpy integer or a 0-d "
+            f"integer array or tensor), got {action!r}"
+        )
+    return index
+
+
 class CollectEnv(gym.Env[np.ndarray, np.int64]):
     """Collect objects on a 10 x 10 board from 84 x 84 RGB pixels.
 
@@ -46,7 +63,8 @@ class CollectEnv(gym.Env[np.ndarray, np.int64]):
         render_mode: None or "rgb_array".
 
     `reset(seed=..., options={"layout": cells})` fixes a layout: 7 board cells (row * 10 + col)
-    or (row, col) pairs, the agent's first, then the objects' in the order of `lab.game.OBJECTS`.
+    or (row, col) pairs, the agent's first, then the objects' in the order of
+    `lab.env.game.OBJECTS`.
     `info` holds "steps" (steps taken this episode) and "collected" (the object picked up, or
     None). `state` is the compact state: the current layout.
     """
@@ -85,11 +103,9 @@ class CollectEnv(gym.Env[np.ndarray, np.int64]):
         self._steps = 0
         return self._games.frames[0].copy(), {"steps": 0, "collected": None}
 
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if not isinstance(action, int | np.integer) or not 0 <= action < N_ACTIONS:
-            raise ValueError(f"action must be an int in 0..{N_ACTIONS - 1}, got {action!r}")
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         rewards, terminated, collected = self._games.step(
-            _GAME, np.array([action]), self.object_rewards
+            _GAME, np.array([check_action(action)]), self.object_rewards
         )
         self._steps += 1
         ended = bool(terminated[0])

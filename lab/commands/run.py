@@ -1,0 +1,134 @@
+"""`lab run`: Algorithm 1 with one bandit, streamed to a Rerun recording, and a summary.
+
+    lab run [--bandit hoo] [--param v1=0.5 rho=0.5] [--preset paper] [--skills shipped]
+            [--seed 0] [--iterations 1000] [--out FILE.rrd]
+
+The bandit's parameters are those its class declares (`bandits.defaults`), given as
+`--param NAME=VALUE`; the preset is the bandit's (paper, or paper-contextual for a contextual
+bandit) unless `--preset` names it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import bandits
+from lab.commands.settings import THREADS, command_line
+from lab.loop.preferences import PRESETS, preset_for
+from lab.loop.specs import RunSpec, params_text, parse_params
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Settings of `lab run`."""
+
+    bandit: str = field(default="hoo", metadata={"choices": bandits.NAMES})
+    """the bandit algorithm"""
+    param: tuple[str, ...] = ()
+    """the bandit's parameters, NAME=VALUE each (e.g. alpha=1; see bandits.defaults)"""
+    iterations: int = 1000
+    """iterations of Algorithm 1 (episodes)"""
+    seed: int = 0
+    """seed of the bandit, the layouts, the contexts and the hidden preference function"""
+    preset: str = field(default="", metadata={"choices": PRESETS})
+    """the preferences (default: the bandit's, paper or paper-contextual)"""
+    skills: str = "shipped"
+    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
+    out: str = ""
+    """the recording's path (default: recordings/<run name>.rrd)"""
+    frames_every: int = 1
+    """record frames and value maps of every k-th episode (0: none)"""
+    max_steps: int = 1000
+    """step limit of an episode"""
+    policy: Literal["greedy", "boltzmann"] = "greedy"
+    """act greedily on the composed Q, or sample from its Boltzmann policy at the skills' tau"""
+    threads: int = THREADS
+    """torch threads (1 is robust on a busy machine)"""
+    truth_layouts: int = 1000
+    """fixed random layouts behind the oracle's expected returns"""
+    progress: bool = True
+    """show a progress bar"""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1:
+            raise ValueError(f"--iterations must be >= 1, got {self.iterations}")
+        if self.frames_every < 0:
+            raise ValueError(f"--frames-every must be >= 0, got {self.frames_every}")
+        if self.preset and self.preset not in PRESETS:
+            raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
+        if self.preset and self.preset != preset_for(self.bandit):
+            raise ValueError(
+                f"--bandit {self.bandit} needs --preset {preset_for(self.bandit)} "
+                "(only contextual bandits see x)"
+            )
+        bandits.make(self.bandit, seed=self.seed, **self.params())  # refuses bad values now
+
+    def params(self) -> dict:
+        try:
+            return parse_params(self.bandit, ", ".join(self.param))
+        except ValueError as error:
+            raise ValueError(f"--param: {error}") from None
+
+    def spec(self) -> RunSpec:
+        return RunSpec(
+            self.bandit, self.params(), self.seed, self.preset or preset_for(self.bandit)
+        )
+
+
+def main(settings: RunSettings) -> None:
+    """Run Algorithm 1 with one bandit; write recordings/<name>.rrd and print a summary."""
+    # Imported here, not above: `lab run --help` needs none of them (torch takes seconds).
+    import numpy as np
+    from tqdm import tqdm
+
+    import skills
+    from lab.loop.runs import Runs
+    from lab.loop.sources import load_source
+    from lab.loop.truth import Truth
+
+    spec = settings.spec()
+    path = Path(settings.out) if settings.out else Path("recordings") / f"{spec.name}.rrd"
+    with skills.use_threads(settings.threads):
+        source = load_source(settings.skills)
+        truth = Truth(source, settings.truth_layouts, settings.max_steps, say=print)
+        every = settings.frames_every
+        runs = Runs(
+            [spec],
+            source,
+            truth,
+            settings.max_steps,
+            settings.policy,
+            record_to=lambda s: path,
+            frames=lambda t: every > 0 and t % every == 0,
+            config={
+                "iterations": settings.iterations,
+                "command": command_line("run", settings, leave_out=("progress",)),
+            },
+        )
+        bar = tqdm(range(settings.iterations), disable=not settings.progress, unit="it")
+        try:
+            for _ in bar:
+                runs.step_all()
+                mean, w = np.mean(runs.rewards[0]), runs.last_weights[0, 0]
+                bar.set_postfix(mean=f"{mean:.4f}", w=f"{w:.3f}", refresh=False)
+        except KeyboardInterrupt:
+            bar.close()
+            print(f"\nstopped after {runs.t} iterations")
+        finally:
+            runs.close()
+    params = params_text(runs.bandits[0].params)
+    print(f"{spec.bandit} ({params}), preset {spec.preset}, seed {spec.seed}: {runs.t} iterations")
+    oracle = runs.configs[0].get("oracle")
+    if runs.t:
+        result = runs.result(0)
+        print(
+            f"  mean reward {result.mean_reward:.4f}; final cumulative regret {result.regret:.2f}"
+        )
+    if runs.t and oracle:
+        print(
+            f"  best-weight estimate w = {result.estimate:.3f}; the oracle's best w* = "
+            f"{oracle['best_weight']:.2f} (expected return {oracle['best_mean_reward']:.4f})"
+        )
+    print(f"  recording: {path}\n  view it:   lab replay {path}")

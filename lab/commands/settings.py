@@ -1,0 +1,100 @@
+"""A command's settings dataclass as a command line, both ways.
+
+Each field becomes an option `--field-name VALUE` (a bool: `--field-name/--no-field-name`; a
+tuple: several values), or a positional argument where the field says
+`metadata={"positional": True}`; `metadata={"choices": ...}` limits its values. The help of an
+option is the docstring written under its field. `command_line` writes settings back as the
+quoted command that reproduces them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import itertools
+import shlex
+import textwrap
+import types
+import typing
+from typing import Any
+
+THREADS = 1
+"""The commands' default torch thread count: `skills.threads.DEFAULT_THREADS` (a test checks
+they agree), written here so that `lab COMMAND --help` need not load torch to show it."""
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring written under each field of a dataclass."""
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    docs = {}
+    for node, after in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def flag(name: str) -> str:
+    """The option of a field: `frames_every` -> `--frames-every`."""
+    return "--" + name.replace("_", "-")
+
+
+def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
+    """Options for every field of the settings dataclass `cls`."""
+    hints = typing.get_type_hints(cls)
+    docs = field_docs(cls)
+    for field in dataclasses.fields(cls):
+        kind = hints[field.name]
+        if isinstance(kind, types.UnionType):  # `float | None`: optional, no default value
+            kind = next(arg for arg in typing.get_args(kind) if arg is not type(None))
+        options: dict[str, Any] = {"default": field.default, "dest": field.name}
+        shown = "" if field.default in (None, "", ()) else f" (default: {field.default})"
+        options["help"] = f"{docs.get(field.name, '')}{shown}"
+        if "choices" in field.metadata:
+            options["choices"] = field.metadata["choices"]
+        if field.metadata.get("positional"):
+            del options["dest"]
+            options["metavar"] = field.name.upper()
+            if typing.get_origin(kind) is tuple:
+                options.update(nargs="*", type=typing.get_args(kind)[0])
+            parser.add_argument(field.name, **options)
+            continue
+        if kind is bool:
+            options["action"] = argparse.BooleanOptionalAction
+        elif typing.get_origin(kind) is typing.Literal:
+            options["choices"] = typing.get_args(kind)
+            options["type"] = type(options["choices"][0])
+        elif typing.get_origin(kind) is tuple:
+            options.update(nargs="+", type=typing.get_args(kind)[0])
+            if "choices" in options:
+                options["metavar"] = field.name.upper()
+        else:
+            options["type"] = kind
+        parser.add_argument(flag(field.name), **options)
+
+
+def command_line(command: str, settings: Any, leave_out: tuple[str, ...] = ()) -> str:
+    """The quoted `lab COMMAND ...` that gives these settings (fields in `leave_out`, and
+    those unset, left out)."""
+    parts = ["lab", command]
+    for field in dataclasses.fields(settings):
+        value = getattr(settings, field.name)
+        if field.name in leave_out or value is None or value == "":
+            continue
+        if field.metadata.get("positional"):
+            parts += [str(v) for v in value] if isinstance(value, tuple) else [str(value)]
+        elif isinstance(value, bool):
+            parts.append(flag(field.name) if value else "--no-" + flag(field.name)[2:])
+        elif isinstance(value, tuple):
+            if value:
+                parts += [flag(field.name), *map(str, value)]
+        else:
+            parts += [flag(field.name), str(value)]
+    return shlex.join(parts)

@@ -1,0 +1,168 @@
+"""`lab sweep`: the paper's experiments, Table 1's grid x seeds, with every run advanced together.
+
+    lab sweep --preset paper [--algorithms ucb hoo ...] [--iterations N] [--seeds 0 43 ...]
+              [--skills shipped|oracle|DIR] [--executor local|ray] [--address ADDR] [--out DIR]
+
+The runs are `lab.loop.paper`'s, their groups `lab.loop.sweep`'s. OUT (default
+recordings/sweep-<preset>-<skills>) holds:
+
+    sweep.json               the settings; a sweep resumed in OUT must have the same results
+                             settings (the executor, its address and the progress bar
+                             may change)
+    runs/<run>.rrd           one recording per run (frames and value maps every k-th episode)
+    checkpoints/<group>.json each group's state, every --checkpoint-every iterations: a stopped
+                             or killed sweep resumes from there, and ends with the same results
+                             as one never stopped
+    results.json, results.md the results table (`lab.report.table`): each setting's final mean
+                             reward, cumulative regret against the oracle's best weight and
+                             best-weight estimate, mean ± std across seeds (ddof 0)
+
+`lab report OUT` turns the recordings into the paper's figures.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from lab.commands.settings import THREADS
+from lab.loop.paper import PAPER_SEEDS, TABLE_1, table_1_specs
+
+NOT_RESULTS = ("executor", "address", "progress", "out")
+"""Settings that do not change a sweep's results: a resumed sweep may change them."""
+RAY_INSTALL = "pip install -c constraints.txt -e '.[ray]'"
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """Settings of `lab sweep`."""
+
+    preset: Literal["paper"] = "paper"
+    """the experiment: paper (Table 1; contextual bandits on the paper-contextual preset)"""
+    algorithms: tuple[str, ...] = field(
+        default=tuple(TABLE_1), metadata={"choices": tuple(TABLE_1)}
+    )
+    """the bandits to sweep, each over its Table 1 settings"""
+    settings: int = 5
+    """how many of each bandit's five Table 1 settings to sweep (the first k, as Table 1 lists)"""
+    iterations: int = 1000
+    """iterations of Algorithm 1 in every run"""
+    seeds: tuple[int, ...] = PAPER_SEEDS
+    """the seeds every setting runs with"""
+    skills: str = "shipped"
+    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
+    out: str = ""
+    """the sweep's directory (default: recordings/sweep-<preset>-<skills>)"""
+    frames_every: int = 100
+    """record frames and value maps of every k-th episode of each run (0: none)"""
+    checkpoint_every: int = 100
+    """iterations between two checkpoints"""
+    executor: Literal["local", "ray"] = "local"
+    """local: all runs in this process; ray: a Ray task per algorithm"""
+    address: str = ""
+    """the Ray cluster to join (default: start a local Ray instance)"""
+    max_steps: int = 1000
+    """step limit of an episode"""
+    truth_layouts: int = 1000
+    """fixed random layouts behind the oracle's expected returns"""
+    threads: int = THREADS
+    """torch threads of each group"""
+    progress: bool = True
+    """show a progress bar"""
+
+    def __post_init__(self) -> None:
+        unknown = [name for name in self.algorithms if name not in TABLE_1]
+        if unknown or not self.algorithms:
+            raise ValueError(
+                f"--algorithms must name some of {', '.join(TABLE_1)}; got {' '.join(unknown)}"
+            )
+        if len(set(self.algorithms)) != len(self.algorithms):
+            raise ValueError(f"--algorithms names a bandit twice: {' '.join(self.algorithms)}")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"--seeds must be distinct, got {' '.join(map(str, self.seeds))}")
+        if not 1 <= self.settings <= 5:
+            raise ValueError(f"--settings must be in 1..5 (Table 1 has five), got {self.settings}")
+        for name in ("iterations", "checkpoint_every", "threads", "truth_layouts", "max_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(
+                    f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}"
+                )
+        if self.frames_every < 0:
+            raise ValueError(f"--frames-every must be >= 0, got {self.frames_every}")
+        if self.address and self.executor != "ray":
+            raise ValueError(f"--address {self.address} needs --executor ray")
+        if self.executor == "ray" and importlib.util.find_spec("ray") is None:
+            raise ValueError(f"--executor ray needs Ray, which is not installed: {RAY_INSTALL}")
+
+    @property
+    def directory(self) -> Path:
+        name = Path(self.skills).name if Path(self.skills).is_dir() else self.skills
+        return Path(self.out) if self.out else Path("recordings") / f"sweep-{self.preset}-{name}"
+
+    def results_settings(self) -> dict[str, Any]:
+        """The settings that make a sweep's results; resuming needs the same ones."""
+        return {k: v for k, v in asdict(self).items() if k not in NOT_RESULTS}
+
+
+def check_directory(settings: SweepSettings, versions: dict[str, str]) -> None:
+    """Start OUT afresh, or check it holds this same sweep (to resume it)."""
+    out = settings.directory
+    saved = out / "sweep.json"
+    config = json.loads(json.dumps(settings.results_settings()))  # tuples as JSON has them
+    if saved.exists():
+        before = json.loads(saved.read_text())["settings"]
+        before = {k: v for k, v in before.items() if k not in NOT_RESULTS}
+        changed = sorted(k for k in set(before) | set(config) if before.get(k) != config.get(k))
+        if changed:
+            raise ValueError(
+                f"{out} holds a sweep with other settings ({', '.join(changed)}); "
+                "resume it with the same settings, or choose another --out"
+            )
+        return
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"{out} exists and holds no sweep; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    saved.write_text(json.dumps({"settings": config, "versions": versions}, indent=2))
+
+
+def main(settings: SweepSettings) -> None:
+    """Run the paper's grid (Table 1) x seeds, batched; resumes an interrupted sweep."""
+    # Imported here, not above: `lab sweep --help` needs no torch.
+    import lab
+    from lab.loop.sweep import execute, groups
+    from lab.report.table import markdown_table, settings_of
+
+    check_directory(settings, lab.versions())
+    out = settings.directory
+    specs = table_1_specs(settings.algorithms, settings.settings, settings.seeds)
+    print(f"sweep of {len(specs)} runs x {settings.iterations} iterations into {out}/")
+    jobs = groups(specs, settings.executor, out, settings, settings.results_settings())
+    try:
+        results = execute(jobs, settings.executor, settings.address, settings.progress)
+    except KeyboardInterrupt:
+        print(f"\nstopped; the same command resumes from the last checkpoint in {out}/checkpoints")
+        raise SystemExit(130) from None
+    table = settings_of(results)
+    (out / "results.json").write_text(
+        json.dumps(
+            {"runs": [r.as_json() for r in results], "settings": [s.as_json() for s in table]},
+            indent=2,
+        )
+    )
+    seeds = ", ".join(map(str, settings.seeds))
+    lines = [
+        f"# Sweep: preset {settings.preset}, skills {settings.skills}",
+        "",
+        f"{len(table)} settings x seeds {seeds}, {settings.iterations} iterations each. Values "
+        "are mean ± std across seeds (ddof 0) of each run's last iteration; w is the first "
+        "skill's weight.",
+        "",
+        *markdown_table(table),
+    ]
+    text = "\n".join(lines) + "\n"
+    (out / "results.md").write_text(text)
+    print(text)
+    print(f"results: {out / 'results.md'}\nfigures: lab report {out} --out {out / 'report'}")

@@ -1,0 +1,86 @@
+"""A run's final numbers (`RunResult`), the same whether taken from runs in memory (`lab sweep`)
+or read back from a recording (`lab report`): the rows of the one results table."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lab.loop.preferences import Preference
+from lab.record.reader import RecordedRun
+
+
+def regret_rates(regret: np.ndarray) -> tuple[float, float]:
+    """Regret per iteration over the first and over the last tenth of a cumulative series."""
+    k = max(1, len(regret) // 10)
+    before = regret[-1 - k] if len(regret) > k else 0.0
+    return float(regret[k - 1] / k), float((regret[-1] - before) / k)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run's setting and final numbers."""
+
+    name: str
+    bandit: str
+    params: dict[str, Any]
+    """the bandit's parameters: those the run was given (a recording holds all of them)"""
+    seed: int
+    preset: str
+    planned: int
+    """iterations the run was configured for"""
+    done: int
+    """iterations it ran"""
+    mean_reward: float
+    """the running mean of R_1..R_t at its last iteration"""
+    regret: float
+    """cumulative regret against the oracle's best, at its last iteration"""
+    regret_first: float
+    """regret per iteration over its first tenth of iterations"""
+    regret_last: float
+    """regret per iteration over its last tenth"""
+    estimate: float | None
+    """the best-weight estimate w of the first skill (context-free presets only)"""
+    best_weight: float | None
+    """the oracle's best w (context-free presets only)"""
+
+    @classmethod
+    def of_recording(cls, run: RecordedRun) -> RunResult:
+        """The numbers of a run read back from its recording."""
+        config = run.config
+        estimate = float(run.estimate[-1])
+        contextual = Preference(config["preset"], int(config["seed"])).contextual
+        first, last = regret_rates(run.regret)
+        return cls(
+            name=config["name"],
+            bandit=config["bandit"],
+            params=config["params"],
+            seed=int(config["seed"]),
+            preset=config["preset"],
+            planned=run.planned,
+            done=run.done,
+            mean_reward=float(run.mean_reward[-1]),
+            regret=float(run.regret[-1]),
+            regret_first=first,
+            regret_last=last,
+            estimate=None if contextual or math.isnan(estimate) else estimate,
+            best_weight=config.get("oracle", {}).get("best_weight"),
+        )
+
+    def as_json(self) -> dict[str, Any]:
+        """The run's entry in a sweep's results.json."""
+        return {
+            "name": self.name,
+            "bandit": self.bandit,
+            "params": self.params,
+            "seed": self.seed,
+            "preset": self.preset,
+            "iterations": self.done,
+            "mean_reward": self.mean_reward,
+            "regret": self.regret,
+            "estimate": self.estimate,
+            "best_weight": self.best_weight,
+        }

@@ -1,0 +1,122 @@
+"""The skills a run composes (`SkillSource`): the learned DQN skills, or the exact oracle's.
+
+Either way a greedy policy depends only on the Q-values at the agent's cell, so a layout's value
+maps (Q at every free cell) decide a whole episode exactly; `lab.loop.truth` relies on that.
+
+    source = load_source("shipped")   # or "oracle", or a library directory
+    source.q(frames, layouts)         # [n_skills, B, 5]
+    source.maps(layouts)              # [n_skills, L, 58, 5]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+import skills
+from lab.env.game import FREE_INDEX, task_rewards
+from lab.oracle.evaluate import q_maps
+from lab.oracle.exact import soft_value_iteration
+
+SKILLS = ("purple_circle", "beige_square")
+"""The skills runs compose, in the order of their weights."""
+
+
+class SkillSource(Protocol):
+    """What Algorithm 1 needs of the skills it composes."""
+
+    names: tuple[str, ...]
+    tau: float
+
+    def q(self, frames: np.ndarray, layouts: np.ndarray) -> np.ndarray:
+        """Q-values [n_skills, B, 5] of the agents in frames [B, ...] / layouts [B, 7]."""
+        ...
+
+    def maps(self, layouts: np.ndarray) -> np.ndarray:
+        """Q-values [n_skills, L, 58, 5] of every free cell of each layout."""
+        ...
+
+    def forget(self) -> None:
+        """Drop what was kept of this iteration's layouts (they do not come back)."""
+        ...
+
+    def describe(self) -> dict:
+        """What the skills are, for the run's configuration."""
+        ...
+
+
+class DQNSkills:
+    """Learned skills from a library: the shipped ones, or a directory of them."""
+
+    def __init__(self, names: tuple[str, ...], library: str | Path | None = None) -> None:
+        self.skills = [skills.load(Path(library) / n if library else n) for n in names]
+        self.tau, _ = skills.check_compatible(self.skills)
+        self.names = tuple(names)
+        self.library = library
+
+    def q(self, frames: np.ndarray, layouts: np.ndarray) -> np.ndarray:
+        return np.stack([skill.q(frames).numpy() for skill in self.skills])
+
+    def maps(self, layouts: np.ndarray) -> np.ndarray:
+        return np.stack(
+            [q_maps(lambda f, s=skill: s.q(f).numpy(), layouts) for skill in self.skills]
+        )
+
+    def forget(self) -> None:
+        """Nothing is kept: a network reads each frame afresh."""
+
+    def describe(self) -> dict:
+        return {
+            "source": str(self.library) if self.library else "shipped",
+            "skills": {
+                s.task: {k: s.metadata.get(k) for k in ("command", "weights_sha256", "evaluation")}
+                for s in self.skills
+            },
+        }
+
+
+class OracleSkills:
+    """The exact soft Q of each skill's task, at the shipped skills' tau unless told otherwise."""
+
+    def __init__(self, names: tuple[str, ...], tau: float) -> None:
+        self.names, self.tau = tuple(names), tau
+        self._rewards = np.stack([task_rewards(name) for name in names])
+        self._cache: dict[bytes, np.ndarray] = {}
+
+    def _layout_q(self, layouts: np.ndarray) -> np.ndarray:
+        """[n_skills, L, 58, 5], computed once per distinct object placement."""
+        keys = [np.asarray(layout[1:], dtype=np.int64).tobytes() for layout in layouts]
+        new = [i for i, key in enumerate(keys) if key not in self._cache]
+        if new:
+            solved = np.stack(
+                [soft_value_iteration(layouts[new], r, self.tau).q for r in self._rewards], axis=1
+            )
+            for i, q in zip(new, solved, strict=True):
+                self._cache[keys[i]] = q
+        return np.stack([self._cache[key] for key in keys], axis=1)
+
+    def q(self, frames: np.ndarray, layouts: np.ndarray) -> np.ndarray:
+        maps = self._layout_q(layouts)
+        return maps[:, np.arange(len(layouts)), FREE_INDEX[layouts[:, 0]]]
+
+    def maps(self, layouts: np.ndarray) -> np.ndarray:
+        return self._layout_q(layouts)
+
+    def forget(self) -> None:
+        self._cache.clear()
+
+    def describe(self) -> dict:
+        return {"source": "oracle", "tau": self.tau}
+
+
+def load_source(spec: str) -> SkillSource:
+    """`shipped`, `oracle` (at the shipped skills' tau) or a library directory."""
+    if spec == "oracle":
+        return OracleSkills(SKILLS, tau=skills.load(SKILLS[0]).tau)
+    if spec == "shipped":
+        return DQNSkills(SKILLS)
+    if not Path(spec).is_dir():
+        raise ValueError(f"--skills must be shipped, oracle or a skill directory; got {spec!r}")
+    return DQNSkills(SKILLS, library=spec)

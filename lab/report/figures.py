@@ -1,0 +1,179 @@
+"""The paper's figures, drawn from run recordings read back (`lab.record.reader.RecordedRun`).
+
+bandits.png       each bandit at its best setting (highest final mean reward), running mean
+                  reward, mean ± std across seeds: context-free ones in one panel (the
+                  paper's Figure 2), contextual ones in another (Figure 3)
+mean_reward.png   running mean reward of every setting, mean ± std across seeds (a panel
+                  per bandit and preset: the paper's Figures 5 to 7)
+arms.png          final arm-selection counts of finite and contextual bandits, mean ± std
+                  (the paper's Figure 4)
+estimates.png     HOO's and Zooming's best-weight estimate over iterations, mean ± std, with
+                  the oracle's best weight
+regret.png        cumulative regret, mean ± std across seeds (a panel per bandit and preset)
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+import bandits
+from bandits.arms import weight_grid
+from lab.record.reader import RecordedRun
+from lab.report.table import Setting, SettingKey
+
+FIGURES = ("bandits.png", "mean_reward.png", "arms.png", "estimates.png", "regret.png")
+COMPARISONS = {
+    "paper": "context-free bandits at their best settings (Figure 2)",
+    "paper-contextual": "contextual bandits at their best settings (Figure 3)",
+}
+"""The title of each preset's panel of bandits.png."""
+PANEL_COLUMNS = 3
+LEGEND_WIDTH = 40  # characters a line of a legend entry
+
+
+@dataclass(frozen=True)
+class SettingRecordings(Setting[RecordedRun]):
+    """The recordings of one setting's runs: the figures' curves."""
+
+    def legend(self, named: bool) -> str:
+        """The params (led by the bandit's name when `named`) and the number of seeds."""
+        n = len(self.runs)
+        text = f"{self.bandit} {self.label}" if named else self.label
+        return f"{text} ({n} seed{'' if n == 1 else 's'})"
+
+    def stacked(self, series: str) -> tuple[np.ndarray, np.ndarray]:
+        """The iterations any run recorded, and a [runs, iterations] matrix (NaN: not recorded)."""
+        iterations = np.unique(np.concatenate([run.iteration for run in self.runs]))
+        matrix = np.full((len(self.runs), len(iterations)), np.nan)
+        for row, run in zip(matrix, self.runs, strict=True):
+            row[np.searchsorted(iterations, run.iteration)] = getattr(run, series)
+        return iterations, matrix
+
+    def oracle(self, key: str) -> list[float]:
+        """The distinct values the runs' oracle gives for `key` (none for contextual presets)."""
+        values = {run.config.get("oracle", {}).get(key) for run in self.runs}
+        return sorted(float(v) for v in values if v is not None)
+
+
+def write_figures(
+    settings: list[SettingRecordings], best: list[SettingKey], out: Path
+) -> dict[str, str]:
+    """Write the figures that have data into `out`; their file names and titles. `best` names
+    each bandit's best setting (`lab.report.table.best_settings`)."""
+    panes: dict[str, list[SettingRecordings]] = defaultdict(list)  # a panel per bandit, preset
+    for s in settings:
+        panes[f"{s.bandit} ({s.preset})"].append(s)
+    continuous = {k: v for k, v in panes.items() if v[0].bandit in bandits.CONTINUOUS}
+    finite = [s for s in settings if s.runs[0].arm_counts is not None]
+    compared: dict[str, list[SettingRecordings]] = defaultdict(list)
+    for s in settings:
+        if s.key in best:
+            title = COMPARISONS.get(s.preset, f"{s.preset}: each bandit at its best setting")
+            compared[title].append(s)
+    written = {}
+
+    def save(name: str, title: str, figure: Figure) -> None:
+        FigureCanvasAgg(figure)
+        figure.savefig(out / name, dpi=100)
+        written[name] = title
+
+    for name in FIGURES:
+        (out / name).unlink(missing_ok=True)  # no stale figure from an earlier report
+    figure = curves(compared, "mean_reward", "running mean reward", "best_mean_reward", True)
+    save("bandits.png", "The bandits compared, each at its best setting", figure)
+    reward = curves(panes, "mean_reward", "running mean reward", "best_mean_reward")
+    save("mean_reward.png", "Running mean reward of every setting", reward)
+    if finite:
+        save("arms.png", "Arm selections (final counts)", arm_bars(finite))
+    if continuous:
+        estimates = curves(continuous, "estimate", "best-w estimate", "best_weight")
+        save("estimates.png", "Best-weight estimates of HOO and Zooming", estimates)
+    save("regret.png", "Cumulative regret", curves(panes, "regret", "cumulative regret", None))
+    return written
+
+
+def panels(n: int) -> tuple[Figure, list[Axes]]:
+    """A figure of n panels, PANEL_COLUMNS a row."""
+    columns = min(n, PANEL_COLUMNS)
+    rows = math.ceil(n / columns)
+    figure = Figure(figsize=(6 * columns, 4 * rows), layout="constrained")
+    axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    for unused in axes[n:]:
+        unused.set_visible(False)
+    return figure, list(axes[:n])
+
+
+def curves(
+    panes: dict[str, list[SettingRecordings]],
+    series: str,
+    ylabel: str,
+    oracle_key: str | None,
+    named: bool = False,
+) -> Figure:
+    """A panel per title: each setting's series, mean ± std across seeds, and the oracle's line.
+
+    Legends give each setting's params, led by its bandit's name when `named`.
+    """
+    figure, axes = panels(len(panes))
+    for ax, (title, settings) in zip(axes, panes.items(), strict=True):
+        for s in settings:
+            iterations, matrix = s.stacked(series)
+            mean, std = np.nanmean(matrix, axis=0), np.nanstd(matrix, axis=0)
+            label = textwrap.fill(s.legend(named), LEGEND_WIDTH)
+            (line,) = ax.plot(iterations, mean, label=label)
+            ax.fill_between(iterations, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        lines = {v for s in settings for v in s.oracle(oracle_key)} if oracle_key else set()
+        for value in sorted(lines):
+            ax.axhline(
+                value,
+                color="black",
+                linestyle="--",
+                linewidth=1,
+                label=f"oracle's best {value:.3f}",
+            )
+        ax.set(title=title, xlabel="iteration", ylabel=ylabel)
+        ax.legend(fontsize="small")
+    return figure
+
+
+def arm_bars(settings: list[SettingRecordings]) -> Figure:
+    """A panel per setting: the final count of each arm, mean ± std across seeds."""
+    figure, axes = panels(len(settings))
+    for ax, s in zip(axes, settings, strict=True):
+        counts = [run.arm_counts for run in s.runs]
+        if len({len(c) for c in counts}) > 1:
+            raise ValueError(
+                f"{s.bandit} {s.legend(False)}: its runs have different numbers of arms"
+            )
+        matrix = np.stack(counts)
+        positions = np.arange(matrix.shape[1])
+        ax.bar(positions, matrix.mean(axis=0), yerr=matrix.std(axis=0), capsize=2)
+        labels, xlabel = arm_labels(s)
+        ax.set_xticks(positions, labels, rotation=90 if len(positions) > 12 else 0)
+        setting = textwrap.fill(s.legend(False), LEGEND_WIDTH + 10)
+        ax.set_title(f"{s.bandit} ({s.preset})\n{setting}", fontsize="medium")
+        ax.set(xlabel=xlabel, ylabel="selections")
+    return figure
+
+
+def arm_labels(setting: SettingRecordings) -> tuple[list[str], str]:
+    """Tick labels for the arms (their weights, when the config tells them) and the axis label."""
+    config = setting.runs[0].config
+    n_arms = len(setting.runs[0].arm_counts)
+    grid = np.asarray(config["params"].get("arms") or weight_grid(len(config["skills"])))
+    if len(grid) != n_arms:
+        return [str(i) for i in range(n_arms)], "arm"
+    skills = config["skills"]
+    if grid.shape[1] == 2:
+        return [f"{w:g}" for w in grid[:, 0]], f"arm: w, the weight of {skills[0]}"
+    labels = ["/".join(f"{x:g}" for x in arm) for arm in grid]
+    return labels, "arm: weights of " + "/".join(skills)

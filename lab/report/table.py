@@ -1,0 +1,193 @@
+"""The one results table: a row per setting (preset, bandit, params), its seeds the replicates.
+
+`lab sweep` (results.md, results.json) and `lab report` (report.md) both write it, from the same
+rows (`lab.loop.results.RunResult`: a sweep's runs in memory, or runs read back from their
+recordings), with the same columns and number formats. Values are mean ± std across seeds
+(numpy's std, ddof 0) of each run's last iteration.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+import numpy as np
+
+import bandits
+from lab.loop.results import RunResult
+from lab.loop.specs import params_text, tunable
+
+T = TypeVar("T")
+SettingKey = tuple[str, str, str]
+"""(preset, bandit, params as sorted JSON)."""
+DIGITS = {"mean_reward": 4, "regret": 2, "regret_first": 4, "regret_last": 4, "estimate": 3}
+"""The decimals each column shows."""
+
+
+def setting_key(preset: str, bandit: str, params: dict[str, Any]) -> SettingKey:
+    return preset, bandit, json.dumps(params, sort_keys=True)
+
+
+def by_setting(
+    items: Iterable[T], result: Callable[[T], RunResult], paper: bool = False
+) -> list[tuple[SettingKey, list[T]]]:
+    """Items grouped by the setting of their run's `result`: settings in the order first seen,
+    or with `paper` in the paper's order (presets, then bandits as Table 1 lists them)."""
+    groups: dict[SettingKey, list[T]] = {}
+    for item in items:
+        r = result(item)
+        groups.setdefault(setting_key(r.preset, r.bandit, r.params), []).append(item)
+    order = {name: i for i, name in enumerate(bandits.NAMES)}
+    keys = list(groups)
+    if paper:
+        keys.sort(key=lambda k: (k[0], order.get(k[1], len(order)), k[1], k[2]))
+    return [(key, groups[key]) for key in keys]
+
+
+def shown_params(bandit: str, params: dict[str, Any]) -> dict[str, Any]:
+    """The params a label names: the tunable ones, and any other not at its default."""
+    defaults, tuned = bandits.defaults(bandit), tunable(bandit)
+
+    def as_json(value: Any) -> str:
+        return json.dumps(value, sort_keys=True)
+
+    return {
+        key: value
+        for key, value in params.items()
+        if key in tuned
+        or (key in defaults and key != "n_skills" and as_json(value) != as_json(defaults[key]))
+    }
+
+
+@dataclass(frozen=True)
+class Setting(Generic[T]):
+    """The runs of one setting (their results, or their recordings): seeds replicate."""
+
+    preset: str
+    bandit: str
+    params: dict[str, Any]
+    runs: tuple[T, ...]
+
+    @property
+    def key(self) -> SettingKey:
+        return setting_key(self.preset, self.bandit, self.params)
+
+    @property
+    def label(self) -> str:
+        """The params a label names (— for none)."""
+        return params_text(shown_params(self.bandit, self.params), width=24) or "—"
+
+
+@dataclass(frozen=True)
+class SettingResults(Setting[RunResult]):
+    """The results of one setting's runs: the table's row."""
+
+    def values(self, column: str) -> np.ndarray:
+        """Each run's value of a column, runs without one left out."""
+        values = [getattr(run, column) for run in self.runs]
+        return np.array([v for v in values if v is not None], dtype=np.float64)
+
+    def stat(self, column: str) -> list[float] | None:
+        """[mean, std] across the runs (None if no run has the column)."""
+        values = self.values(column)
+        return [float(np.mean(values)), float(np.std(values))] if len(values) else None
+
+    def cell(self, column: str) -> str:
+        stat, digits = self.stat(column), DIGITS[column]
+        return "—" if stat is None else f"{stat[0]:.{digits}f} ± {stat[1]:.{digits}f}"
+
+    def as_json(self) -> dict[str, Any]:
+        """The setting's row of a sweep's results.json."""
+        row: dict[str, Any] = {
+            "preset": self.preset,
+            "bandit": self.bandit,
+            "params": self.runs[0].params,
+            "seeds": [run.seed for run in self.runs],
+            "iterations": self.runs[0].done,
+        }
+        for column in ("mean_reward", "regret", "estimate"):
+            row[column] = self.stat(column)
+        row["best_weight"] = self.runs[0].best_weight
+        return row
+
+
+def settings_of(results: Iterable[RunResult], paper: bool = False) -> list[SettingResults]:
+    """The runs grouped into settings (see `by_setting`)."""
+    return [
+        SettingResults(preset, bandit, json.loads(params), tuple(runs))
+        for (preset, bandit, params), runs in by_setting(results, lambda r: r, paper)
+    ]
+
+
+def best_settings(settings: list[SettingResults]) -> list[SettingResults]:
+    """Each (preset, bandit)'s setting of highest final mean reward (mean across seeds)."""
+    best: dict[tuple[str, str], SettingResults] = {}
+    for s in settings:
+        held = best.get((s.preset, s.bandit))
+        if held is None or s.stat("mean_reward")[0] > held.stat("mean_reward")[0]:
+            best[s.preset, s.bandit] = s
+    return list(best.values())
+
+
+def seeds_text(seeds: list[int]) -> str:
+    """`count (0-9, 12)`: consecutive seeds as ranges, and any seed run more than once."""
+    streaks: list[list[int]] = []
+    for seed in sorted(set(seeds)):
+        if streaks and seed == streaks[-1][-1] + 1:
+            streaks[-1].append(seed)
+        else:
+            streaks.append([seed])
+    parts = [
+        f"{streak[0]}-{streak[-1]}" if len(streak) >= 3 else ", ".join(map(str, streak))
+        for streak in streaks
+    ]
+    repeated = [f"{seed} ({n} times)" for seed, n in sorted(Counter(seeds).items()) if n > 1]
+    if repeated:
+        parts.append("repeated: " + ", ".join(repeated))
+    return f"{len(seeds)} ({', '.join(parts)})"
+
+
+def iterations_text(setting: SettingResults) -> str:
+    """Planned iterations, and which seeds stopped early."""
+    planned = sorted({run.planned for run in setting.runs})
+    stopped = [
+        f"seed {run.seed} stopped at {run.done}/{run.planned}"
+        for run in setting.runs
+        if run.done < run.planned
+    ]
+    text = "/".join(str(n) for n in planned)
+    return f"{text} ({'; '.join(stopped)})" if stopped else text
+
+
+HEADER = (
+    "| preset | bandit | params | seeds | iterations | final mean reward"
+    " | final cumulative regret | regret per iteration, first tenth → last tenth"
+    " | final best-w estimate | oracle best w |"
+)
+
+
+def markdown_table(settings: list[SettingResults]) -> list[str]:
+    """The table's lines, then each bandit's best setting."""
+    lines = [HEADER, "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in settings:
+        weights = sorted({run.best_weight for run in s.runs if run.best_weight is not None})
+        cells = [
+            s.preset,
+            s.bandit,
+            s.label,
+            seeds_text([run.seed for run in s.runs]),
+            iterations_text(s),
+            s.cell("mean_reward"),
+            s.cell("regret"),
+            f"{s.cell('regret_first')} → {s.cell('regret_last')}",
+            s.cell("estimate"),
+            ", ".join(f"{w:.2f}" for w in weights) or "—",
+        ]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    lines += ["", "Best setting of each bandit (highest final mean reward):", ""]
+    for s in best_settings(settings):
+        lines.append(f"- {s.bandit} ({s.preset}): {s.label}, mean reward {s.cell('mean_reward')}")
+    return lines
