@@ -5,9 +5,9 @@
 Starts a fresh `lab gui` (a subprocess, on a free loopback port), opens it in Debian's chromium
 (headless, driven by playwright; software WebGL, as there is no GPU here), sets the speed to
 its maximum and presses Play. Then, inside the page, with the 3-D board following the agent at
-its default rate (`lab.gui.BOARD_RATE`, 1 update/s) and again with it following only when
-paused (0: each update of the 3-D scene costs a software render that the 2-D panels wait
-behind):
+its default rate (`lab.gui.watch_panel.BOARD_RATE`, 1 update/s) and again with it following
+only when paused (0: each update of the 3-D scene costs a software render that the 2-D panels
+wait behind):
 
 1. frames/s: the changes of the frame image's `src` (each is a new frame shown) and of the value
    maps' image (redrawn every step: the agent's cell is outlined), counted by a
@@ -34,7 +34,7 @@ import sys
 
 from playwright.sync_api import Page, sync_playwright
 
-from lab.gui import BOARD_RATE
+from lab.gui.watch_panel import BOARD_RATE
 
 FPS_GOAL = 20.0
 LATENCY_GOAL_MS = 100.0

@@ -2,7 +2,8 @@
 
 A subcommand's module (`lab.commands.<name>`) is imported only when it is dispatched, so
 `lab --help` answers at once. Its settings dataclass (`<Name>Settings`) becomes its options (see
-`lab.commands.settings`); its `main(settings)` does the job. A mistake on the command line, or
+`lab.commands.settings`); its `main(settings)` does the job, and its `epilog()`, if it has one,
+ends its --help. A mistake on the command line, or
 a setting the job refuses, prints one line naming the value and what is allowed, and exits 2
 (with LAB_DEBUG=1 in the environment, a refused setting shows its traceback instead).
 """
@@ -29,6 +30,10 @@ COMMANDS = {
     "demo": "a layout and the composed oracle agent's choices for a few weights",
 }
 """Each subcommand and its one-line summary, in the order `lab --help` lists them."""
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Help as usual, but an epilog keeps its own line breaks."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,10 +64,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     commands.required = True
     chosen = next((arg for arg in argv if not arg.startswith("-")), None)
     for name, summary in COMMANDS.items():
-        sub = commands.add_parser(name, help=summary, description=summary)
+        sub = commands.add_parser(
+            name, help=summary, description=summary, formatter_class=_Formatter
+        )
         if name == chosen:
             module = importlib.import_module(f"lab.commands.{name}")
             add_settings(sub, settings_class(name, module))
+            sub.epilog = getattr(module, "epilog", lambda: None)()
     args = vars(top.parse_args(argv))
     name = args.pop("command")
     module = importlib.import_module(f"lab.commands.{name}")

@@ -22,10 +22,14 @@ from rerun.chunk import RrdReader
 
 import bandits
 import skills
-from lab.gui import LiveGui, Mailbox, Session
-from lab.preferences import Preference
-from lab.run import Runs, RunSpec, load_source
-from lab.truth import Truth
+from lab.gui.mailbox import Mailbox
+from lab.gui.server import LiveGui
+from lab.gui.session import Session
+from lab.loop.preferences import Preference
+from lab.loop.runs import Runs
+from lab.loop.sources import load_source
+from lab.loop.specs import RunSpec
+from lab.loop.truth import Truth
 
 SCREENSHOTS = Path(__file__).parent / "screenshots"
 CHROMIUM_FLAGS = [
@@ -204,7 +208,7 @@ def test_a_bandit_run_started_in_the_page_grows_its_plot(live, page):
             break
         page.wait_for_timeout(200)
     assert plot.screenshot() != early
-    assert live.page.learning.data[0].size >= t_early + 5
+    assert live.page.learning_plot.data[0].size >= t_early + 5
     click(page, "Stop run")
     shows(page, "stopped")
 

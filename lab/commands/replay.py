@@ -12,6 +12,7 @@ from __future__ import annotations
 import subprocess
 from dataclasses import dataclass, field
 
+from lab.commands.settings import check_port
 from lab.record.viewer import (
     check_free,
     has_display,
@@ -39,8 +40,7 @@ class ReplaySettings:
         if not self.path:
             raise ValueError("give the recording (.rrd) to open: lab replay FILE.rrd")
         for flag, port in (("--port", self.port), ("--grpc-port", self.grpc_port)):
-            if not 1 <= port <= 65535:
-                raise ValueError(f"{flag} must be a port in 1..65535, got {port}")
+            check_port(flag, port)
         if self.port == self.grpc_port:
             raise ValueError(f"--port and --grpc-port must differ, both are {self.port}")
 

@@ -17,7 +17,7 @@ from typing import Literal
 import bandits
 from lab.commands.settings import THREADS, command_line
 from lab.loop.preferences import PRESETS, preset_for
-from lab.loop.specs import RunSpec, params_text, parse_params
+from lab.loop.specs import RunSpec, params_text, parse_params, settable, value_text
 
 
 @dataclass(frozen=True)
@@ -26,8 +26,8 @@ class RunSettings:
 
     bandit: str = field(default="hoo", metadata={"choices": bandits.NAMES})
     """the bandit algorithm"""
-    param: tuple[str, ...] = ()
-    """the bandit's parameters, NAME=VALUE each (e.g. alpha=1; see bandits.defaults)"""
+    param: tuple[str, ...] = field(default=(), metadata={"metavar": "NAME=VALUE"})
+    """the bandit's parameters (below: each bandit's, with its defaults)"""
     iterations: int = 1000
     """iterations of Algorithm 1 (episodes)"""
     seed: int = 0
@@ -75,6 +75,15 @@ class RunSettings:
         return RunSpec(
             self.bandit, self.params(), self.seed, self.preset or preset_for(self.bandit)
         )
+
+
+def epilog() -> str:
+    """Each bandit's parameters and their defaults, for `lab run --help`."""
+    lines = ["bandit parameters (--param NAME=VALUE), with their defaults:"]
+    for name in bandits.NAMES:
+        params = (f"{k}={value_text(v)}" for k, v in settable(name).items())
+        lines.append(f"  {name:9} {', '.join(params)}")
+    return "\n".join(lines)
 
 
 def main(settings: RunSettings) -> None:

@@ -2,7 +2,8 @@
 
 Each field becomes an option `--field-name VALUE` (a bool: `--field-name/--no-field-name`; a
 tuple: several values), or a positional argument where the field says
-`metadata={"positional": True}`; `metadata={"choices": ...}` limits its values. The help of an
+`metadata={"positional": True}`; `metadata={"choices": ...}` limits its values and
+`metadata={"metavar": ...}` names them in the help. The help of an
 option is the docstring written under its field. `command_line` writes settings back as the
 quoted command that reproduces them.
 """
@@ -23,6 +24,12 @@ from typing import Any
 THREADS = 1
 """The commands' default torch thread count: `skills.threads.DEFAULT_THREADS` (a test checks
 they agree), written here so that `lab COMMAND --help` need not load torch to show it."""
+
+
+def check_port(flag: str, port: int) -> None:
+    """ValueError unless `port` is a TCP port number."""
+    if not 1 <= port <= 65535:
+        raise ValueError(f"{flag} must be a port in 1..65535, got {port}")
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -57,8 +64,9 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
         options: dict[str, Any] = {"default": field.default, "dest": field.name}
         shown = "" if field.default in (None, "", ()) else f" (default: {field.default})"
         options["help"] = f"{docs.get(field.name, '')}{shown}"
-        if "choices" in field.metadata:
-            options["choices"] = field.metadata["choices"]
+        for key in ("choices", "metavar"):
+            if key in field.metadata:
+                options[key] = field.metadata[key]
         if field.metadata.get("positional"):
             del options["dest"]
             options["metavar"] = field.name.upper()
@@ -74,7 +82,7 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
         elif typing.get_origin(kind) is tuple:
             options.update(nargs="+", type=typing.get_args(kind)[0])
             if "choices" in options:
-                options["metavar"] = field.name.upper()
+                options.setdefault("metavar", field.name.upper())
         else:
             options["type"] = kind
         parser.add_argument(flag(field.name), **options)

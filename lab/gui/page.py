@@ -1,9 +1,11 @@
-"""The page of `lab gui` (viser 1.1): its controls, the live images and plots, the 3-D board.
+"""`Page`: the page of `lab gui` (viser 1.1), its controls built once, and `show`, which pushes
+what the session changed to every open tab.
 
-`Page` builds everything once. A control's callback only puts the newest value into the page's
-`lab.gui.Mailbox`, and only for a person's edit: a value the loop shows (`show`) fires no
-request back. Every tab sees the one server-side state, so several tabs stay consistent and a
-browser that reconnects gets the page as it is now.
+A control's callback only puts the newest value into the page's `lab.gui.mailbox.Mailbox`, and
+only for a person's edit: a value the loop shows (`show`) fires no request back. Every tab sees
+the one server-side state, so several tabs stay consistent and a browser that reconnects gets
+the page as it is now. Control handles are named for what they are (`tau_input`,
+`preset_dropdown`, `frame_image`, ...), apart from the session values they show.
 
 Left: Skills, Manual weights, Preferences, Context. Right: Watch (the frame, scaled up by the
 browser pixel for pixel; the composed and per-skill value maps max_a Q(s, a) of the layout, the
@@ -26,28 +28,25 @@ import viser
 import viser.uplot
 
 import bandits
-from lab.game import ACTION_NAMES, AGENT_COLOUR, COLOURS, OBJECTS, SIZE, WALL, WALL_COLOUR
-from lab.gui import (
-    AT_END,
-    CONTEXT_PRESETS,
-    LEADING,
-    MAX_BOARD_RATE,
-    MAX_SPEED,
-    PREFERENCE_PRESETS,
-    Mailbox,
-    RunView,
-    Session,
-)
-from lab.recording import MAP_SCALE, value_map_image
-from lab.run import BANDIT_PARAMETERS
-from lab.truth import GRID
+from lab.env.game import ACTION_NAMES, OBJECTS
+from lab.gui.background_run import RunView
+from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
+from lab.gui.mailbox import Mailbox
+from lab.gui.pictures import Board, arms_picture, maps_picture, tree_picture
+from lab.gui.preferences_panel import PREFERENCE_PRESETS
+from lab.gui.session import Session
+from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
+from lab.loop.specs import params_text, tunable, value_text
+from lab.loop.truth import GRID
 
-GAP = 4  # pixels between the value maps
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
 PICK_PRESET = "(pick a preset)"
 # The panels' images (viser gives them an inline max-width) fill their panel's width, scaled
 # nearest-neighbour: the frame and the maps are sent at their own size, and show crisp and large.
 CSS = '<style>img[style*="max-width"] { width: 100%; image-rendering: pixelated; }</style>'
+SHOWN_FIRST = {"skills", "weights", "curve", "context", "layout", "frame", "maps", "status"}
+SHOWN_FIRST |= {"messages", "sliders", "prefs", "context_controls"}
+"""What a new page shows at once: all of it."""
 
 if importlib.util.find_spec("cv2") is None:
     # viser tries `import cv2` before each image it encodes (falling back to imageio); an import
@@ -57,59 +56,8 @@ if importlib.util.find_spec("cv2") is None:
 
 
 def default_params(bandit: str) -> str:
-    """The `name=value, ...` text of a bandit's parameters at their defaults."""
-    defaults = bandits.defaults(bandit)
-    return ", ".join(f"{p}={defaults[p]:g}" for p in defaults if p in BANDIT_PARAMETERS)
-
-
-def shade(level: np.ndarray) -> np.ndarray:
-    """RGB uint8 of levels in [0, 1]: blue low, yellow high (the value maps' palette)."""
-    level = np.clip(level, 0.0, 1.0)[..., None]
-    return (np.array([0, 40, 255]) * (1 - level) + np.array([255, 200, 0]) * level).astype(np.uint8)
-
-
-def maps_image(session: Session) -> np.ndarray:
-    """The composed and per-skill value maps side by side, the agent's cell outlined."""
-    maps = [session.composed.max(axis=-1), *session.maps.max(axis=-1)]
-    low, high = min(float(m.min()) for m in maps), max(float(m.max()) for m in maps)
-    row, col = divmod(session.agent, SIZE)
-    tiles = []
-    for values in maps:
-        tile = value_map_image(values, low, high)
-        cell = tile[
-            row * MAP_SCALE : (row + 1) * MAP_SCALE, col * MAP_SCALE : (col + 1) * MAP_SCALE
-        ]
-        cell[[0, -1], :] = cell[:, [0, -1]] = AGENT_COLOUR
-        tiles += [tile, np.full((tile.shape[0], GAP, 3), 255, dtype=np.uint8)]
-    return np.concatenate(tiles[:-1], axis=1)
-
-
-def tree_image(info: dict[str, np.ndarray], width: int = 300) -> np.ndarray:
-    """HOO's nodes as bars: the w interval across, depth down, shaded by mean (grey: unplayed)."""
-    depth = info["depth"]
-    rows = int(depth.max()) + 1
-    height = max(3, min(14, 240 // rows))
-    image = np.full((rows * height, width, 3), 250, dtype=np.uint8)
-    mean = info["mean"]
-    played = np.isfinite(mean)
-    low, high = (mean[played].min(), mean[played].max()) if played.any() else (0.0, 1.0)
-    colours = shade((np.nan_to_num(mean) - low) / max(high - low, 1e-9))
-    colours[~played] = 200
-    for lo, hi, d, colour in zip(info["lo"][:, 0], info["hi"][:, 0], depth, colours, strict=True):
-        x0, x1 = int(lo * width), max(int(lo * width) + 1, int(hi * width) - 1)
-        image[d * height : (d + 1) * height - 1, x0:x1] = colour
-    return image
-
-
-def arms_image(
-    w: np.ndarray, counts: np.ndarray, width: int = 300, height: int = 100
-) -> np.ndarray:
-    """Selection counts as bars at each arm's weight w."""
-    image = np.full((height, width, 3), 250, dtype=np.uint8)
-    tall = (height - 1) * counts / max(int(counts.max()), 1)
-    for x, h in zip(np.clip((w * (width - 3)).astype(int), 0, width - 3), tall, strict=True):
-        image[height - round(float(h)) :, x : x + 3] = (60, 90, 200)
-    return image
+    """The `NAME=VALUE, ...` text of the parameters a person tunes, at their defaults."""
+    return params_text(tunable(bandit))
 
 
 class Page:
@@ -127,31 +75,33 @@ class Page:
         gui.configure_theme(show_share_button=False)
         gui.add_html(CSS)
         gui.main_panel.dock_left()
-        self._messages: dict[str, Any] = {}
-        self._controls(session)
+        self._message_mds: dict[str, Any] = {}
+        self._skills_controls(session)
+        self._weights_controls(session)
+        self._preferences_controls(session)
+        self._context_controls(session)
         panel = gui.add_panel()
         with panel.add_tab("Watch"):
-            self._watch(session)
+            self._watch_controls(session)
         with panel.add_tab("Bandit mode"):
-            self._bandit_mode()
+            self._bandit_controls()
         panel.dock_right()
         panel.set_width(340)
         self.board = Board(self.server)
         self._board_at, self._board_floor, self._board_due = 0.0, False, False
         self._plotted = 0.0
         self._run_shown: tuple[RunView, str] | None = None
-        session.changed |= {"skills", "weights", "curve", "context", "layout", "frame", "maps"}
-        session.changed |= {"status", "messages", "sliders", "prefs", "context_controls"}
+        session.changed |= SHOWN_FIRST
         self.show(session)
 
     # -- building ----------------------------------------------------------------------------
 
-    def _edit(self, handle: Any, key: str, value: Callable[[Any], Any] | None = None) -> None:
-        """On a person's edit of `handle`, put its newest value (or `value(handle)`) under key."""
+    def _edit(self, handle: Any, key: str) -> None:
+        """On a person's edit of `handle`, put its newest value under `key`."""
 
         def edited(event: viser.GuiEvent) -> None:
             if event.client is not None:  # not a value the loop set
-                self.mailbox.put(key, value(handle) if value else handle.value)
+                self.mailbox.put(key, handle.value)
 
         handle.on_update(edited)
 
@@ -161,40 +111,48 @@ class Page:
         return button
 
     def _message(self, section: str) -> None:
-        self._messages[section] = self.server.gui.add_markdown("")
+        self._message_mds[section] = self.server.gui.add_markdown("")
 
-    def _controls(self, session: Session) -> None:
+    def _skills_controls(self, session: Session) -> None:
         gui = self.server.gui
         with gui.add_folder("Skills"):
             self.skills_md = gui.add_markdown("")
-            self.skills_spec = gui.add_text(
+            self.skills_input = gui.add_text(
                 "skills", session.skills_spec, hint="shipped, oracle or DIR"
             )
-            self._button("Load skills", "skills", lambda: self.skills_spec.value)
+            self._button("Load skills", "skills", lambda: self.skills_input.value)
             self._message("skills")
+
+    def _weights_controls(self, session: Session) -> None:
+        gui = self.server.gui
         with gui.add_folder("Manual weights"):
-            self.sliders = []
+            self.weight_sliders = []
             for i, name in enumerate(self.names):
                 slider = gui.add_slider(name, 0.0, 1.0, 0.01, float(session.raw_weights[i]))
                 self._edit(slider, f"weight/{i}")
-                self.sliders.append(slider)
-            self.tau = gui.add_number("tau", session.tau, min=0.0, step=0.005)
-            self._edit(self.tau, "tau")
+                self.weight_sliders.append(slider)
+            self.tau_input = gui.add_number("tau", session.tau, min=0.0, step=0.005)
+            self._edit(self.tau_input, "tau")
             self.weights_md = gui.add_markdown("")
             self._message("weights")
+
+    def _preferences_controls(self, session: Session) -> None:
+        gui = self.server.gui
         with gui.add_folder("Preferences"):
-            self.preset = gui.add_dropdown(
+            self.preset_dropdown = gui.add_dropdown(
                 "preset", PREFERENCE_PRESETS, initial_value=session.preset
             )
-            self._edit(self.preset, "preset")
-            self.values = []
+            self._edit(self.preset_dropdown, "preset")
+            self.value_inputs = []
             for k, name in enumerate(OBJECTS):
                 number = gui.add_number(f"v({name})", float(session.values[k]), step=0.1)
                 self._edit(number, f"value/{k}")
-                self.values.append(number)
-            self.step_cost = gui.add_number("step cost", session.step_cost, min=0.0, step=0.01)
-            self._edit(self.step_cost, "step_cost")
-            self.curve = gui.add_uplot(
+                self.value_inputs.append(number)
+            self.step_cost_input = gui.add_number(
+                "step cost", session.step_cost, min=0.0, step=0.01
+            )
+            self._edit(self.step_cost_input, "step_cost")
+            self.curve_plot = gui.add_uplot(
                 (GRID, session.mu),
                 (viser.uplot.Series(label="w"), viser.uplot.Series(label="mu(w)", stroke="blue")),
                 title="oracle: mu(w)",
@@ -203,28 +161,33 @@ class Page:
             )
             self.curve_md = gui.add_markdown("")
             self._message("preferences")
+
+    def _context_controls(self, session: Session) -> None:
+        gui = self.server.gui
         with gui.add_folder("Context"):
-            self.pref_seed = gui.add_number("hidden seed", session.pref_seed, min=0, step=1)
-            self._edit(self.pref_seed, "pref_seed")
-            self.context_preset = gui.add_dropdown(
+            self.pref_seed_input = gui.add_number("hidden seed", session.pref_seed, min=0, step=1)
+            self._edit(self.pref_seed_input, "pref_seed")
+            self.context_preset_dropdown = gui.add_dropdown(
                 "context preset", (PICK_PRESET, *CONTEXT_PRESETS), initial_value=PICK_PRESET
             )
-            self._edit(self.context_preset, "context_preset")
+            self._edit(self.context_preset_dropdown, "context_preset")
             self._button("Draw random context", "draw_context")
-            self.leading = gui.add_text(f"x[0:{LEADING}]", "")
-            self._button(f"Set x[0:{LEADING}]", "leading", lambda: self.leading.value)
+            self.leading_input = gui.add_text(f"x[0:{LEADING}]", "")
+            self._button(f"Set x[0:{LEADING}]", "leading", lambda: self.leading_input.value)
             self.context_md = gui.add_markdown("")
             self._button("Apply the bandit's weight", "apply_bandit_weight")
-            self.state_path = gui.add_text("bandit state", "recordings/gui-bandit.json")
-            self._button("Load state", "load_state", lambda: self.state_path.value)
-            self._button("Save state", "save_state", lambda: self.state_path.value)
+            self.state_path_input = gui.add_text("bandit state", "recordings/gui-bandit.json")
+            self._button("Load state", "load_state", lambda: self.state_path_input.value)
+            self._button("Save state", "save_state", lambda: self.state_path_input.value)
             self._message("context")
 
-    def _watch(self, session: Session) -> None:
+    def _watch_controls(self, session: Session) -> None:
         gui = self.server.gui
-        self.frame = gui.add_image(session.obs[0], label="frame", format="png")
+        self.frame_image = gui.add_image(session.obs[0], label="frame", format="png")
         captions = " | ".join(("composed", *self.names))
-        self.maps = gui.add_image(maps_image(session), label=f"max_a Q: {captions}", format="png")
+        self.maps_image = gui.add_image(
+            maps_picture(session), label=f"max_a Q: {captions}", format="png"
+        )
         self.status_md = gui.add_markdown("")
         self._button("Play", "play", lambda: True)
         self._button("Pause", "play", lambda: False)
@@ -232,9 +195,9 @@ class Page:
         step.on_click(lambda _: self.mailbox.bump("step"))
         self._button("New layout", "new_layout")
         self._button("Restart", "restart")
-        self.speed = gui.add_slider("speed (steps/s)", 1, MAX_SPEED, 1, int(session.speed))
-        self._edit(self.speed, "speed")
-        board = gui.add_slider(
+        self.speed_slider = gui.add_slider("speed (steps/s)", 1, MAX_SPEED, 1, int(session.speed))
+        self._edit(self.speed_slider, "speed")
+        self.board_rate_slider = gui.add_slider(
             "3-D board (updates/s)",
             0,
             MAX_BOARD_RATE,
@@ -242,34 +205,40 @@ class Page:
             int(session.board_rate),
             hint="while playing; 0: only when paused. Software WebGL pays for each update.",
         )
-        self._edit(board, "board_rate")
-        self.at_end = gui.add_dropdown("at episode end", AT_END, initial_value=session.at_end)
-        self._edit(self.at_end, "at_end")
-        self.layout = gui.add_text("layout", "", hint="7 cells row*10+col: agent, then objects")
-        self._button("Set layout", "layout", lambda: self.layout.value)
+        self._edit(self.board_rate_slider, "board_rate")
+        self.at_end_dropdown = gui.add_dropdown(
+            "at episode end", AT_END, initial_value=session.at_end
+        )
+        self._edit(self.at_end_dropdown, "at_end")
+        self.layout_input = gui.add_text(
+            "layout", "", hint="7 cells row*10+col: agent, then objects"
+        )
+        self._button("Set layout", "layout", lambda: self.layout_input.value)
         self._message("watch")
 
-    def _bandit_mode(self) -> None:
+    def _bandit_controls(self) -> None:
         gui = self.server.gui
-        self.algorithm = gui.add_dropdown("algorithm", bandits.NAMES, initial_value="hoo")
-        self.params = gui.add_text("parameters", default_params("hoo"))
-        self.algorithm.on_update(
-            lambda _: setattr(self.params, "value", default_params(self.algorithm.value))
+        self.algorithm_dropdown = gui.add_dropdown("algorithm", bandits.NAMES, initial_value="hoo")
+        self.params_input = gui.add_text("parameters", default_params("hoo"))
+        self.algorithm_dropdown.on_update(
+            lambda _: setattr(
+                self.params_input, "value", default_params(self.algorithm_dropdown.value)
+            )
         )
-        self.run_seed = gui.add_number("seed", 0, min=0, step=1)
-        self.iterations = gui.add_number("iterations", 1000, min=1, step=1)
+        self.run_seed_input = gui.add_number("seed", 0, min=0, step=1)
+        self.iterations_input = gui.add_number("iterations", 1000, min=1, step=1)
         start = {
-            "bandit": lambda: self.algorithm.value,
-            "params": lambda: self.params.value,
-            "seed": lambda: self.run_seed.value,
-            "iterations": lambda: self.iterations.value,
+            "bandit": lambda: self.algorithm_dropdown.value,
+            "params": lambda: self.params_input.value,
+            "seed": lambda: self.run_seed_input.value,
+            "iterations": lambda: self.iterations_input.value,
         }
         self._button("Start", "start_run", lambda: {k: get() for k, get in start.items()})
         self._button("Pause run", "pause_run", lambda: True)
         self._button("Resume run", "pause_run", lambda: False)
         self._button("Stop run", "stop_run")
         self.run_md = gui.add_markdown("No run yet: pick a bandit and press Start.")
-        self.learning = gui.add_uplot(  # one point to start: uPlot never ranges empty data
+        self.learning_plot = gui.add_uplot(  # one point to start: uPlot never ranges empty data
             (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)),
             (
                 viser.uplot.Series(label="t"),
@@ -281,7 +250,7 @@ class Page:
             scales={"x": viser.uplot.Scale(time=False)},
             aspect=1.4,
         )
-        self.tree = gui.add_image(
+        self.bandit_image = gui.add_image(
             np.full((20, 300, 3), 250, dtype=np.uint8), label="", format="png"
         )
         self._message("bandit")
@@ -293,9 +262,9 @@ class Page:
         changed, session.changed = session.changed, set()
         with self.server.atomic():
             if "frame" in changed:
-                self.frame.image = session.obs[0]
+                self.frame_image.image = session.obs[0]
             if changed & {"frame", "maps", "layout"}:
-                self.maps.image = maps_image(session)
+                self.maps_image.image = maps_picture(session)
                 self._board_due = True
                 self._board_floor |= bool(changed & {"maps", "layout"})
             if changed & {"frame", "status", "weights"}:
@@ -303,14 +272,14 @@ class Page:
             if "skills" in changed:
                 self._show_skills(session)
             if "curve" in changed:
-                self.curve.data = (GRID, session.mu)
+                self.curve_plot.data = (GRID, session.mu)
             if changed & {"weights", "curve"}:
                 self._show_weights(session)
             if changed & {"context", "curve"}:
                 self._show_context(session)
             self._show_controls(session, changed)
             if "messages" in changed:
-                for section, markdown in self._messages.items():
+                for section, markdown in self._message_mds.items():
                     said = session.messages.get(section, "")
                     markdown.content = f"**{said}**" if said.startswith("Refused") else said
             run = session.run
@@ -386,25 +355,25 @@ class Page:
         )
 
     def _show_controls(self, session: Session, changed: set[str]) -> None:
-        """The controls whose values the session set itself (see `Session`)."""
+        """The controls whose values the session set itself (see `SessionState`)."""
         if "sliders" in changed:
-            for slider, raw in zip(self.sliders, session.raw_weights, strict=True):
+            for slider, raw in zip(self.weight_sliders, session.raw_weights, strict=True):
                 slider.value = float(raw)
-            self.tau.value = session.tau
+            self.tau_input.value = session.tau
         if changed & {"prefs", "preset"}:
-            self.preset.value = session.preset
+            self.preset_dropdown.value = session.preset
         if "prefs" in changed:
-            for number, value in zip(self.values, session.values, strict=True):
+            for number, value in zip(self.value_inputs, session.values, strict=True):
                 number.value = float(value)
-            self.step_cost.value = session.step_cost
+            self.step_cost_input.value = session.step_cost
         if "context_controls" in changed:
-            self.pref_seed.value = session.pref_seed
-            self.context_preset.value = PICK_PRESET
-            self.leading.value = ", ".join(f"{v:.2f}" for v in session.context[:LEADING])
+            self.pref_seed_input.value = session.pref_seed
+            self.context_preset_dropdown.value = PICK_PRESET
+            self.leading_input.value = ", ".join(f"{v:.2f}" for v in session.context[:LEADING])
         if "layout" in changed:
-            self.layout.value = " ".join(str(cell) for cell in session.layout)
+            self.layout_input.value = " ".join(str(cell) for cell in session.layout)
         if "skills" in changed:
-            self.skills_spec.value = session.skills_spec
+            self.skills_input.value = session.skills_spec
 
     def _show_run(self, session: Session) -> None:
         run, view = session.run, session.run.view
@@ -412,9 +381,10 @@ class Page:
         t = np.arange(1, view.t + 1, dtype=np.float64)
         mean = np.cumsum(view.rewards) / t
         if view.t:
-            self.learning.data = (t, view.weights, view.rewards, mean)
+            self.learning_plot.data = (t, view.weights, view.rewards, mean)
         spec = run.spec
-        params = ", ".join(f"{k}={v:g}" for k, v in spec.params.items()) or "defaults"
+        # as typed, in the person's order
+        params = ", ".join(f"{k}={value_text(v)}" for k, v in spec.params.items()) or "defaults"
         lines = [
             f"**{spec.bandit}** ({params}), {spec.preset}, seed {spec.seed}: "
             f"**t = {view.t}** / {run.iterations}, {run.state}"
@@ -426,60 +396,15 @@ class Page:
             )
         lines.append(f"recording: {run.record}" if run.record else "not recorded (no --record)")
         self.run_md.content = "\n\n".join(lines)
-        info = view.info
+        info, image = view.info, self.bandit_image
         if spec.bandit == "hoo":
-            self.tree.label = "HOO tree: cells of w by depth, shaded by mean (grey: unplayed)"
-            self.tree.image = tree_image(info)
+            image.label = "HOO tree: cells of w by depth, shaded by mean (grey: unplayed)"
+            image.image = tree_picture(info)
         elif "counts" in info:
             where = np.asarray(info.get("arms", info.get("points")))[:, 0]
-            self.tree.label = "selections per arm, at its w"
-            self.tree.image = arms_image(where, np.asarray(info["counts"]))
+            image.label = "selections per arm, at its w"
+            image.image = arms_picture(where, np.asarray(info["counts"]))
 
     def stop(self) -> None:
+        """Stop the server (every tab loses its connection)."""
         self.server.stop()
-
-
-class Board:
-    """The board in the 3-D scene: walls, the six objects, the agent; the floor shows the
-    composed values max_a Q_w of each cell (blue low, yellow high)."""
-
-    def __init__(self, server: viser.ViserServer) -> None:
-        scene = server.scene
-        scene.set_up_direction("+z")
-        scene.configure_default_lights(cast_shadow=False)  # shadows cost most in software WebGL
-        scene.configure_environment_map(None)
-        flat = {"cast_shadow": False, "receive_shadow": False}
-        server.initial_camera.position = (0.0, -13.0, 16.0)  # far: software WebGL pays per pixel
-        server.initial_camera.look_at = (0.0, 0.0, 0.0)
-        for cell in np.flatnonzero(WALL.ravel()):
-            x, y = self.xy(int(cell))
-            scene.add_box(
-                f"/board/walls/{cell}", WALL_COLOUR, (1.0, 1.0, 0.8), position=(x, y, 0.4), **flat
-            )
-        blank = np.zeros((SIZE * MAP_SCALE, SIZE * MAP_SCALE, 3), dtype=np.uint8)
-        self.floor = scene.add_image("/board/floor", blank, SIZE, SIZE, format="png", **flat)
-        self.objects = []
-        for name in OBJECTS:
-            colour, shape = name.split("_")
-            if shape == "circle":
-                node = scene.add_icosphere(f"/board/{name}", 0.32, COLOURS[colour], **flat)
-            else:
-                node = scene.add_box(f"/board/{name}", COLOURS[colour], (0.6, 0.6, 0.6), **flat)
-            self.objects.append(node)
-        self.agent = scene.add_icosphere("/board/agent", 0.22, AGENT_COLOUR, **flat)
-
-    @staticmethod
-    def xy(cell: int) -> tuple[float, float]:
-        row, col = divmod(cell, SIZE)
-        return col - (SIZE - 1) / 2, (SIZE - 1) / 2 - row
-
-    def show(self, session: Session, floor: bool) -> None:
-        if floor:
-            values = session.composed.max(axis=-1)
-            image = value_map_image(values, float(values.min()), float(values.max()))
-            # the scene draws an image's first row at -y: flip it, so row 0 lies at +y as above
-            self.floor.image = image[::-1].repeat(4, axis=0).repeat(4, axis=1)
-        for i, (node, cell) in enumerate(zip(self.objects, session.layout[1:], strict=True)):
-            node.position = (*self.xy(int(cell)), 0.32)
-            node.visible = not (session.over and session.collected == i)
-        self.agent.position = (*self.xy(session.agent), 0.9)

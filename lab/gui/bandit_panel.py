@@ -1,0 +1,72 @@
+"""The Bandit mode panel's part of the session: Algorithm 1 started, paused and stopped from the
+page, in a `BackgroundRun`; a contextual run also answers the Context panel."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import bandits
+from lab.gui.background_run import BackgroundRun
+from lab.gui.state import SessionState
+from lab.loop.preferences import preset_for
+from lab.loop.sources import load_source
+from lab.loop.specs import RunSpec, parse_params
+
+
+class BanditPanel(SessionState):
+    """One bandit run at a time, on the session's skills and truth, recorded if `record` says."""
+
+    def start_run(self, bandit: str, params: str, seed: int, iterations: int) -> None:
+        """Start Algorithm 1 with `bandit` on its preset (`lab.loop.preferences.preset_for`)."""
+        if self.run and self.run.going:
+            raise ValueError("a bandit run is going: stop it first")
+        if self._loading:
+            raise ValueError("skills are loading: start the run when they are ready")
+        if bandit not in bandits.NAMES:
+            raise ValueError(f"unknown bandit {bandit!r}; one of {', '.join(bandits.NAMES)}")
+        if int(seed) != seed or seed < 0 or int(iterations) != iterations or iterations < 1:
+            raise ValueError(f"seed must be >= 0 and iterations >= 1, got {seed} and {iterations}")
+        spec = RunSpec(bandit, parse_params(bandit, params), int(seed), preset_for(bandit))
+        bandits.make(spec.bandit, seed=spec.seed, **spec.params)  # refuses bad values now
+        self.runs_started += 1
+        record = self.record
+        if record and self.runs_started > 1:
+            record = record.with_name(f"{record.stem}-{self.runs_started}{record.suffix}")
+        source = load_source(self.skills_spec)  # its own: the run's thread uses it
+        self.run = BackgroundRun(spec, source, self.truth, int(iterations), self.max_steps, record)
+        if bandit in bandits.CONTEXTUAL:
+            self.context_bandit, self.pref_seed = "run", spec.seed
+            self.changed.add("context_controls")
+            self._context_changed()
+        self.changed.add("bandit")
+
+    def pause_run(self, paused: bool) -> None:
+        run = self._going_run()
+        run.pause() if paused else run.resume()
+        self.changed.add("bandit")
+
+    def stop_run(self) -> None:
+        self._going_run().stop()
+        self.changed.add("bandit")
+
+    def _going_run(self) -> BackgroundRun:
+        if self.run is None or not self.run.going:
+            raise ValueError("no bandit run is going: start one")
+        return self.run
+
+    def _take_run_news(self) -> None:
+        """What the run's worker did since last asked: its weight for the context, its error."""
+        run = self.run
+        if run is None:
+            return
+        view = run.view
+        if view is not self._seen_view:
+            self._seen_view = view
+            choice = view.choice
+            if self.context_bandit == "run" and choice and choice[0] is self.context:
+                if self.bandit_weight is None or not np.array_equal(self.bandit_weight, choice[1]):
+                    self.bandit_weight = choice[1]
+                    self.changed.add("context")
+        if run.error and self.messages.get("bandit") != run.error:
+            self.messages["bandit"] = run.error
+            self.changed.add("messages")

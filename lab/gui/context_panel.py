@@ -1,0 +1,147 @@
+"""The Context panel's part of the session: a context x (drawn, a preset, or its leading
+coordinates typed in), the hidden function's seed, and a contextual bandit's weight for x
+(from the run in Bandit mode or a saved state) beside the oracle's w*(x)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import bandits
+from lab.gui.state import SessionState
+from lab.loop.preferences import CONTEXT_DIM, CONTEXT_HIGH, Preference
+
+CONTEXT_PRESETS = {
+    "middle: all 2.5": CONTEXT_HIGH / 2,
+    "low: all 0": 0.0,
+    "high: all 5": CONTEXT_HIGH,
+}
+LEADING = 5
+"""How many leading coordinates of the context the page edits."""
+
+
+def parse_numbers(text: str, what: str, count: range, low: float, high: float) -> list[float]:
+    """Numbers separated by commas or spaces, `len` in `count`, each finite in [low, high]."""
+    try:
+        numbers = [float(part) for part in re.split(r"[,\s]+", text.strip()) if part]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in count or not all(low <= v <= high for v in numbers):
+        size = f"{count.start} to {count.stop - 1}" if len(count) > 1 else str(count.start)
+        raise ValueError(
+            f"{what} takes {size} numbers in [{low:g}, {high:g}] separated by commas; got {text!r}"
+        )
+    return numbers
+
+
+def checkpointed_bandit(checkpoint: dict[str, Any], file: str, name: str) -> dict[str, Any]:
+    """The bandit state of run `name` (or of the first contextual run) in a sweep's checkpoint."""
+    runs = {run["name"]: run["bandit"] for run in checkpoint["runs"]}
+    if name:
+        if name not in runs:
+            raise ValueError(f"{file} has no run {name!r}; it has {', '.join(runs)}")
+        return runs[name]
+    contextual = [state for state in runs.values() if state.get("name") in bandits.CONTEXTUAL]
+    if not contextual:
+        raise ValueError(f"{file} holds no contextual run ({', '.join(bandits.CONTEXTUAL)})")
+    return contextual[0]
+
+
+class ContextPanel(SessionState):
+    """The context x, paper-contextual's hidden seed, and which bandit answers for x."""
+
+    def set_pref_seed(self, seed: int) -> None:
+        if int(seed) != seed or seed < 0:
+            raise ValueError(f"the hidden function's seed must be a whole number >= 0, got {seed}")
+        self.pref_seed = int(seed)
+        self._context_changed()
+
+    def draw_context(self) -> None:
+        self.context = Preference("paper-contextual", self.pref_seed).context(self.rng)
+        self.changed.add("context_controls")
+        self._context_changed()
+
+    def set_context_preset(self, name: str) -> None:
+        if name not in CONTEXT_PRESETS:
+            raise ValueError(f"context preset must be one of {', '.join(CONTEXT_PRESETS)}")
+        self.context = np.full(CONTEXT_DIM, CONTEXT_PRESETS[name])
+        self.changed.add("context_controls")
+        self._context_changed()
+
+    def set_leading(self, text: str) -> None:
+        numbers = parse_numbers(text, f"x[0:{LEADING}]", range(1, LEADING + 1), 0.0, CONTEXT_HIGH)
+        context = self.context.copy()
+        context[: len(numbers)] = numbers
+        self.context = context
+        self.changed.add("context_controls")
+        self._context_changed()
+
+    @property
+    def oracle_for_context(self) -> tuple[float, float]:
+        """w*(x) and mu(w*(x), x) under paper-contextual with the hidden function's seed."""
+        preference = Preference("paper-contextual", self.pref_seed)
+        return self.truth.best(preference.values(self.context), preference.step_cost)
+
+    def load_state(self, path: str) -> None:
+        """A contextual bandit from its `state_dict()` saved as JSON, or from a run's checkpoint.
+
+        A checkpoint of `lab sweep` (`checkpoints/<group>.json`) holds many runs: `PATH#RUN`
+        picks the run named RUN, and `PATH` alone its first contextual run.
+        """
+        file, _, name = path.partition("#")
+        try:
+            state = json.loads(Path(file).read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{file} is not JSON: {error}") from None
+        if "runs" in state:
+            state = checkpointed_bandit(state, file, name)
+        elif name:
+            raise ValueError(f"{file} holds one bandit, not runs: drop #{name}")
+        bandit = bandits.from_state_dict(state)
+        if not bandit.takes_context or bandit.context_dim != CONTEXT_DIM:
+            raise ValueError(
+                f"{path} holds a {bandit.name} bandit; the context panel needs a contextual one "
+                f"({', '.join(bandits.CONTEXTUAL)}) over {CONTEXT_DIM}-dim contexts"
+            )
+        self.loaded, self.context_bandit = bandit, "loaded"
+        self.pref_seed = bandit.seed  # a run's hidden function is seeded like its bandit
+        self.changed.add("context_controls")
+        self._context_changed()
+
+    def save_state(self, path: str) -> str:
+        """The last bandit run's `state_dict()` as JSON (load it back in the context panel)."""
+        if self.run is None:
+            raise ValueError("no bandit run to save: start one in Bandit mode")
+        with self.run.lock:
+            state = self.run.bandit.state_dict()
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(state))
+        return f"saved {self.run.spec.bandit}'s state (t = {state['t']}) to {path}"
+
+    def apply_bandit_weight(self) -> None:
+        """The contextual bandit's weight for x, onto the manual weights."""
+        if self.bandit_weight is None:
+            raise ValueError(
+                "no contextual bandit's weight to apply: start linucb or lints in Bandit mode, "
+                "or load a saved state"
+            )
+        self.raw_weights = self.bandit_weight.copy()
+        self.changed.add("sliders")
+        self._decide()
+
+    def _context_changed(self) -> None:
+        """After x or the hidden seed changed: paper-contextual's values, the bandit's weight."""
+        if self.preset == "paper-contextual":
+            self.values = Preference("paper-contextual", self.pref_seed).values(self.context)
+            self.changed.add("prefs")
+            self._curve()
+        self.bandit_weight = None
+        if self.context_bandit == "loaded":
+            self.bandit_weight = self.loaded.best_weight(self.context)
+        elif self.context_bandit == "run":
+            self.bandit_weight = self.run.choose(self.context)
+        self.changed.add("context")

@@ -1,0 +1,115 @@
+"""What the page draws from the session's numbers: the value maps side by side, HOO's tree,
+the arms' selection counts (RGB arrays, `*_picture`), and the board in the 3-D scene (`Board`).
+Values are coloured with the lab's one palette (`lab.record.palette`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lab.env.game import AGENT_COLOUR, COLOURS, OBJECTS, SIZE, WALL, WALL_COLOUR
+from lab.record.palette import MAP_SCALE, shade, value_map_image
+
+if TYPE_CHECKING:
+    import viser
+
+    from lab.gui.session import Session
+
+GAP = 4
+"""Pixels between the value maps."""
+FLOOR_SCALE = 4
+"""The 3-D floor's image is the value map enlarged this many times (sharper in the scene)."""
+
+
+def maps_picture(session: Session) -> np.ndarray:
+    """The composed and per-skill value maps max_a Q side by side, on one colour scale, the
+    agent's cell outlined."""
+    maps = [session.composed.max(axis=-1), *session.maps.max(axis=-1)]
+    low, high = min(float(m.min()) for m in maps), max(float(m.max()) for m in maps)
+    row, col = divmod(session.agent, SIZE)
+    tiles = []
+    for values in maps:
+        tile = value_map_image(values, low, high)
+        cell = tile[
+            row * MAP_SCALE : (row + 1) * MAP_SCALE, col * MAP_SCALE : (col + 1) * MAP_SCALE
+        ]
+        cell[[0, -1], :] = cell[:, [0, -1]] = AGENT_COLOUR
+        tiles += [tile, np.full((tile.shape[0], GAP, 3), 255, dtype=np.uint8)]
+    return np.concatenate(tiles[:-1], axis=1)
+
+
+def tree_picture(info: dict[str, np.ndarray], width: int = 300) -> np.ndarray:
+    """HOO's nodes as bars: the w interval across, depth down, shaded by mean (grey: unplayed)."""
+    depth = info["depth"]
+    rows = int(depth.max()) + 1
+    height = max(3, min(14, 240 // rows))
+    image = np.full((rows * height, width, 3), 250, dtype=np.uint8)
+    mean = info["mean"]
+    played = np.isfinite(mean)
+    low, high = (mean[played].min(), mean[played].max()) if played.any() else (0.0, 1.0)
+    colours = shade((np.nan_to_num(mean) - low) / max(high - low, 1e-9))
+    colours[~played] = 200
+    for lo, hi, d, colour in zip(info["lo"][:, 0], info["hi"][:, 0], depth, colours, strict=True):
+        x0, x1 = int(lo * width), max(int(lo * width) + 1, int(hi * width) - 1)
+        image[d * height : (d + 1) * height - 1, x0:x1] = colour
+    return image
+
+
+def arms_picture(
+    w: np.ndarray, counts: np.ndarray, width: int = 300, height: int = 100
+) -> np.ndarray:
+    """Selection counts as bars at each arm's weight w."""
+    image = np.full((height, width, 3), 250, dtype=np.uint8)
+    tall = (height - 1) * counts / max(int(counts.max()), 1)
+    for x, h in zip(np.clip((w * (width - 3)).astype(int), 0, width - 3), tall, strict=True):
+        image[height - round(float(h)) :, x : x + 3] = (60, 90, 200)
+    return image
+
+
+class Board:
+    """The board in the 3-D scene: walls, the six objects, the agent; the floor shows the
+    composed values max_a Q_w of each cell (blue low, yellow high)."""
+
+    def __init__(self, server: viser.ViserServer) -> None:
+        scene = server.scene
+        scene.set_up_direction("+z")
+        scene.configure_default_lights(cast_shadow=False)  # shadows cost most in software WebGL
+        scene.configure_environment_map(None)
+        flat = {"cast_shadow": False, "receive_shadow": False}
+        server.initial_camera.position = (0.0, -13.0, 16.0)  # far: software WebGL pays per pixel
+        server.initial_camera.look_at = (0.0, 0.0, 0.0)
+        for cell in np.flatnonzero(WALL.ravel()):
+            x, y = self.xy(int(cell))
+            scene.add_box(
+                f"/board/walls/{cell}", WALL_COLOUR, (1.0, 1.0, 0.8), position=(x, y, 0.4), **flat
+            )
+        blank = np.zeros((SIZE * MAP_SCALE, SIZE * MAP_SCALE, 3), dtype=np.uint8)
+        self.floor = scene.add_image("/board/floor", blank, SIZE, SIZE, format="png", **flat)
+        self.objects = []
+        for name in OBJECTS:
+            colour, shape = name.split("_")
+            if shape == "circle":
+                node = scene.add_icosphere(f"/board/{name}", 0.32, COLOURS[colour], **flat)
+            else:
+                node = scene.add_box(f"/board/{name}", COLOURS[colour], (0.6, 0.6, 0.6), **flat)
+            self.objects.append(node)
+        self.agent = scene.add_icosphere("/board/agent", 0.22, AGENT_COLOUR, **flat)
+
+    @staticmethod
+    def xy(cell: int) -> tuple[float, float]:
+        """The scene's (x, y) of a board cell: row 0 at +y, column 0 at -x."""
+        row, col = divmod(cell, SIZE)
+        return col - (SIZE - 1) / 2, (SIZE - 1) / 2 - row
+
+    def show(self, session: Session, floor: bool) -> None:
+        """Objects and agent where the session has them; the floor's values too if `floor`."""
+        if floor:
+            values = session.composed.max(axis=-1)
+            image = value_map_image(values, float(values.min()), float(values.max()))
+            # the scene draws an image's first row at -y: flip it, so row 0 lies at +y as above
+            self.floor.image = image[::-1].repeat(FLOOR_SCALE, axis=0).repeat(FLOOR_SCALE, axis=1)
+        for i, (node, cell) in enumerate(zip(self.objects, session.layout[1:], strict=True)):
+            node.position = (*self.xy(int(cell)), 0.32)
+            node.visible = not (session.over and session.collected == i)
+        self.agent.position = (*self.xy(session.agent), 0.9)

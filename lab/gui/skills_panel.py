@@ -1,0 +1,56 @@
+"""The Skills panel's part of the session: other skills loaded in the background."""
+
+from __future__ import annotations
+
+from lab.gui.state import SessionState
+from lab.loop.preferences import Preference
+from lab.loop.sources import SkillSource, load_source
+from lab.loop.truth import Truth
+
+
+def load_skills(spec: str, truth_layouts: int, max_steps: int) -> tuple[SkillSource, Truth]:
+    """The skills (`lab.loop.sources.load_source`) and the truth about them, its mu cache
+    warmed for the paper's preference."""
+    source = load_source(spec)
+    truth = Truth(source, truth_layouts, max_steps)
+    paper = Preference("paper", 0)
+    truth.curve(paper.values(), paper.step_cost)
+    return source, truth
+
+
+class SkillsPanel(SessionState):
+    """Load other skills (shipped, oracle or a directory) without stalling the live view."""
+
+    def request_skills(self, spec: str) -> str:
+        """Load other skills in the background (shipped, oracle or a directory)."""
+        if self.run and self.run.going:
+            raise ValueError("a bandit run is going on these skills: stop it first")
+        if self._loading:
+            raise ValueError(f"still loading skills {self._loading[0]!r}; wait for them")
+        spec = spec.strip()
+        future = self._loader.submit(load_skills, spec, self.truth_layouts, self.max_steps)
+        self._loading = (spec, future)
+        self.changed.add("skills")
+        return f"loading skills {spec!r} ..."
+
+    @property
+    def loading(self) -> str:
+        """The skills being loaded ("" when none)."""
+        return self._loading[0] if self._loading else ""
+
+    def _take_loaded_skills(self) -> None:
+        """Once the loader is done: its skills in place of the old, or why not."""
+        if not (self._loading and self._loading[1].done()):
+            return
+        (spec, future), self._loading = self._loading, None
+        try:
+            self.source, self.truth = future.result()
+        except Exception as error:  # whatever a bad library does: shown, the old skills stay
+            self.messages["skills"] = f"Refused: could not load skills {spec!r}: {error}"
+        else:
+            self.skills_spec, self.tau = spec, self.source.tau
+            self.messages["skills"] = f"loaded skills {spec!r}"
+            self._curve()
+            self._start(self.layout)
+            self._context_changed()
+        self.changed |= {"skills", "messages", "sliders"}

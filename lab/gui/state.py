@@ -1,0 +1,108 @@
+"""`SessionState`: the state behind the page, declared in one place, grouped by the panel whose
+requests change it (any panel may read any of it). `lab.gui.session.Session` sets it up; each
+panel's mixin (`lab.gui.*_panel`) subclasses this class for the names it reads.
+
+A panel reads another's derived values by name (`weights`, the manual weights on the simplex,
+from weights_panel; `agent`, the agent's cell, from watch_panel), and a panel that changes what
+another shows calls that panel's update:
+
+    _curve()            preferences_panel   mu(w) and w* again, after the values or the skills
+    _decide()           watch_panel         the composed map and next action, after w or tau
+    _start(layout)      watch_panel         a fresh episode on a layout
+    _context_changed()  context_panel       the context's values and bandit weight again
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import bandits
+from lab.env.vector import CollectVectorEnv
+from lab.gui.background_run import BackgroundRun, RunView
+from lab.loop.sources import SkillSource
+from lab.loop.truth import Truth
+
+
+class SessionState:
+    """Everything the page shows and changes; see the module docstring.
+
+    `changed` names the parts that changed since the page last showed them: skills, weights,
+    curve, context, layout, frame, maps, status, bandit, messages, and the controls whose
+    values the session set itself: sliders (weights and tau), prefs (preset, values, step
+    cost), preset (the preset alone), context_controls (seed, leading coordinates). A person's
+    accepted edit is never echoed back into its control (while a slider is dragged, the echo
+    would be older than the slider); a refused weight snaps back.
+    """
+
+    # the session (session.py)
+    changed: set[str]
+    messages: dict[str, str]
+    """the line each section of the page shows under its controls ("Refused: ..." or news)"""
+    rng: np.random.Generator
+    """draws the layouts and contexts"""
+    truth_layouts: int
+    max_steps: int
+    record: Path | None
+    """where a bandit run is recorded (the second beside it, FILE-2.rrd, ...), or nowhere"""
+
+    # Skills (skills_panel.py)
+    skills_spec: str
+    source: SkillSource
+    truth: Truth
+    _loading: tuple[str, Future] | None
+    _loader: ThreadPoolExecutor
+
+    # Manual weights (weights_panel.py)
+    raw_weights: np.ndarray
+    """the sliders' values; `weights` puts them on the simplex"""
+    tau: float
+
+    # Preferences (preferences_panel.py)
+    preset: str
+    values: np.ndarray
+    """v(o) of each object, in the order of `lab.env.game.OBJECTS`"""
+    step_cost: float
+    mu: np.ndarray
+    """the oracle's mu(w) on `lab.loop.truth.GRID`"""
+    best: tuple[float, float]
+    """the oracle's w* and mu(w*)"""
+
+    # Context (context_panel.py)
+    pref_seed: int
+    """the seed of paper-contextual's hidden function"""
+    context: np.ndarray
+    loaded: bandits.Bandit | None
+    context_bandit: str
+    """which bandit answers for the context: "run", "loaded" or "" (none)"""
+    bandit_weight: np.ndarray | None
+
+    # Watch (watch_panel.py)
+    env: CollectVectorEnv
+    playing: bool
+    speed: float
+    at_end: str
+    board_rate: float
+    last_episode: str
+    episodes: int
+    layout: np.ndarray
+    obs: np.ndarray
+    steps: int
+    ret: float
+    action: int | None
+    next_action: int
+    over: bool
+    collected: int
+    maps: np.ndarray
+    """each skill's Q at every free cell of the layout [n_skills, 58, 5]"""
+    q_here: np.ndarray
+    composed: np.ndarray
+    """Eq. 9 at every free cell [58, 5]"""
+
+    # Bandit mode (bandit_panel.py)
+    run: BackgroundRun | None
+    """the last run started in the page"""
+    runs_started: int
+    _seen_view: RunView | None
