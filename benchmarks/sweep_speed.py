@@ -6,11 +6,11 @@ The slice is every run of the full sweep (8 bandits x 5 settings x 5 seeds = 200
 of its 1000 iterations: 10,000 episodes from pixels, recordings on (frames every 100th episode),
 regret against the oracle. It runs twice in this invocation:
 
-1. batched, as `lab sweep` runs it (`lab.loop.runs.Runs`: one batched env step and one forward pass
-   per skill for all 200 runs);
-2. the straightforward sequential loop: one run after another, one gymnasium env, one episode
-   at a time, one forward pass per skill per step at batch 1, the same bandits, truth and
-   recordings.
+1. batched, as `lab sweep` runs it (`lab.loop.runs.Runs`: one batched env step and one
+   forward pass per skill for all 200 runs);
+2. the straightforward sequential loop (`lab.loop.reference.play_run`): one run after
+   another, one gymnasium env, one episode at a time, one forward pass per skill per step at
+   batch 1, the same bandits, truth and recordings.
 
 It prints both wall times, the ratio (goal >= 20x), the full sweep's time extrapolated from the
 batched slice (goal <= 15 minutes), and whether both loops gave every run the same returns.
@@ -24,15 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
-import bandits
 import skills
-from lab.env import ENV_ID
-from lab.env.game import OBJECTS, episode_returns
 from lab.loop.paper import PAPER_SEEDS, TABLE_1, table_1_specs
-from lab.loop.preferences import Preference
+from lab.loop.reference import play_run
 from lab.loop.runs import Runs
 from lab.loop.sources import SKILLS, SkillSource, load_source
 from lab.loop.specs import RunSpec
@@ -64,45 +60,12 @@ def sequential(
     """Algorithm 1 one run, one episode, one step and one forward pass at a time."""
     rewards = []
     for spec in specs:
-        bandit = bandits.make(spec.bandit, seed=spec.seed, **spec.params)
-        preference = Preference(spec.preset, spec.seed)
-        context_rng = np.random.default_rng([spec.seed, 1])
-        env = gym.make(ENV_ID, task="|".join(SKILLS), max_steps=1000)
         config = {"name": spec.name, "skills": list(SKILLS), "preset": spec.preset}
         recording = RunRecording(
             out / f"{spec.name}.rrd", {**config, "bandit": spec.bandit}, batched=True
         )
-        obs, _ = env.reset(seed=spec.seed)
-        returns, regret = [], 0.0
-        for t in range(iterations):
-            x = preference.context(context_rng)
-            w = bandit.select(x)
-            if t > 0:
-                obs, _ = env.reset()
-            recording.at(t)
-            done, info = False, {}
-            while not done:
-                layout = env.unwrapped.state[None]
-                q = skills.compose(source.q(obs[None], layout), w[:, None], source.tau)
-                action = int(q.argmax(axis=1)[0])
-                if t % FRAMES_EVERY == 0:
-                    recording.frame(obs, action)
-                obs, _, terminated, truncated, info = env.step(action)
-                done = terminated or truncated
-            values = preference.values(x)
-            r = float(
-                episode_returns(
-                    values[None],
-                    np.array([OBJECTS.index(info["collected"]) if info["collected"] else -1]),
-                    np.array([info["steps"]]),
-                    preference.step_cost,
-                )[0]
-            )
-            bandit.update(w, r, x)
-            best = truth.curve(values, preference.step_cost).max()
-            regret += best - truth.mean_return(w[0], values, preference.step_cost)
-            returns.append(r)
-            recording.iteration(w, r, float(np.mean(returns)), regret, bandit.best_weight(x))
+        frames = lambda t: t % FRAMES_EVERY == 0  # noqa: E731
+        returns, _ = play_run(spec, source, truth, iterations, recording=recording, frames=frames)
         recording.close()
         rewards.append(np.array(returns))
     return rewards

@@ -125,6 +125,16 @@ def test_state_dict_saved_between_select_and_update_resumes_the_pending_selectio
 
 
 @pytest.mark.parametrize("name", bandits.NAMES)
+def test_the_same_seed_gives_the_same_choices_and_other_seeds_others(name):
+    def choices(seed: int) -> str:
+        return json.dumps(play(build(name, seed=seed), 30, np.random.default_rng(0)))
+
+    assert choices(3) == choices(3)
+    distinct = len({choices(seed) for seed in range(8)})
+    assert distinct == (2 if name == "zooming" else 8)  # zooming draws only to break one tie
+
+
+@pytest.mark.parametrize("name", bandits.NAMES)
 def test_introspection_consumes_no_randomness(name):
     rng = np.random.default_rng(6)
     a, b = build(name, seed=8), build(name, seed=8)

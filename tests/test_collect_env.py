@@ -48,6 +48,45 @@ def test_every_registered_env_passes_the_gymnasium_checker(env_id):
     check_env(env.unwrapped)
     obs, _ = env.reset(seed=3)
     assert np.array_equal(env.render(), obs)
+    for action in (1, 2, 2, 3, 0):  # render() shows the frame each step returned
+        obs, *_ = env.step(action)
+        assert np.array_equal(env.render(), obs)
+
+
+def test_step_takes_every_action_the_action_space_contains_and_0_d_tensors():
+    torch = pytest.importorskip("torch")
+    space = gym.spaces.Discrete(5)
+    accepted = [2, True, np.int64(2), np.int8(2), np.uint16(2), np.array(2), np.array(2, np.int32)]
+    assert all(space.contains(action) for action in accepted)
+    for action in [*accepted, torch.tensor(2), torch.tensor(2, dtype=torch.int8)]:
+        env = fixed()
+        expected = fixed().step(int(action))
+        got = env.step(action)
+        assert np.array_equal(got[0], expected[0]) and got[1:] == expected[1:], action
+    refused = [5, -1, 2.0, np.float32(2), np.array([2]), np.array(2.0), "2", None]
+    for action in [*refused, torch.tensor(2.0), torch.tensor([2])]:
+        assert not space.contains(action) or action == 5
+        with pytest.raises(ValueError, match="action must be an integer in 0..4"):
+            fixed().step(action)
+
+
+def test_a_stable_baselines3_model_plays_through_predict_and_step():
+    """The loop SB3 users write: check_env, then model.predict -> env.step until done."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = make(max_steps=30)
+    sb3_check_env(env)
+    model = sb3.DQN("CnnPolicy", env, buffer_size=64, learning_starts=0, seed=0, device="cpu")
+    obs, _ = env.reset(seed=1)
+    done, steps = False, 0
+    while not done:
+        action, _ = model.predict(obs, deterministic=True)
+        assert isinstance(action, np.ndarray) and action.shape == ()
+        obs, reward, terminated, truncated, info = env.step(action)
+        done, steps = terminated or truncated, steps + 1
+    assert steps == info["steps"] <= 30
+    model.learn(total_timesteps=40)  # SB3's own loop steps the env too
 
 
 def test_the_board_has_58_free_cells_inside_its_walls():

@@ -14,6 +14,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from lab.loop.preferences import Preference
+from lab.loop.reference import play_run
 from lab.loop.runs import Runs
 from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec
@@ -69,6 +70,23 @@ def test_runs_advanced_together_equal_each_run_alone():
         assert together.rewards[i] == alone.rewards[0]
         np.testing.assert_array_equal(together.regret[i], alone.regret[0])
         assert together.bandits[i].state_dict() == alone.bandits[0].state_dict()
+
+
+@pytest.mark.parametrize("source", ["oracle", "shipped"])
+def test_runs_equal_the_plain_reference_loop(source):
+    """Batched Runs against `play_run`: one env, one episode, one forward pass at a time."""
+    skills_source = ORACLE if source == "oracle" else load_source("shipped")
+    truth = TRUTH if source == "oracle" else Truth(skills_source, n_layouts=50, max_steps=200)
+    specs = SPECS if source == "oracle" else SPECS[:2]
+    iterations = 12 if source == "oracle" else 4
+    runs = Runs(specs, skills_source, truth, max_steps=200)
+    for _ in range(iterations):
+        runs.step_all()
+    runs.close()
+    for i, spec in enumerate(specs):
+        returns, regrets = play_run(spec, skills_source, truth, iterations, max_steps=200)
+        assert runs.rewards[i] == returns
+        assert runs.regrets[i] == regrets
 
 
 def test_the_truth_is_the_mean_return_of_playing_in_the_env():

@@ -76,8 +76,31 @@ def test_the_report_of_a_sweep_draws_the_papers_figures(small, tmp_path):
     )
 
 
-@pytest.mark.parametrize("stop", [signal.SIGKILL, signal.SIGINT], ids=["sigkill", "ctrl-c"])
-def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop):
+def test_the_sweep_and_the_report_of_its_recordings_write_one_table(small, tmp_path):
+    out, _ = small
+    main(["report", str(out), "--out", str(tmp_path)])
+
+    def table(text: str) -> list[str]:
+        return [line for line in text.splitlines() if line.startswith(("| ", "- "))]
+
+    from_runs = table((out / "results.md").read_text())
+    assert len(from_runs) == 1 + 4 + 2  # the header, 4 settings, the best setting of each bandit
+    assert from_runs == table((tmp_path / "report.md").read_text())
+
+
+RESUMES = [
+    pytest.param(signal.SIGKILL, "local", id="sigkill"),
+    pytest.param(signal.SIGINT, "local", id="ctrl-c"),
+    pytest.param(signal.SIGKILL, "ray", id="sigkill-then-ray"),
+]
+
+
+@pytest.mark.parametrize(("stop", "resume_with"), RESUMES)
+def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop, resume_with):
+    """Stopped (killed, or Ctrl-C) mid-way, the same command, or the same sweep under the
+    other executor, ends with the results of a sweep never stopped."""
+    if resume_with == "ray":
+        pytest.importorskip("ray")
     _, uninterrupted = small
     out = tmp_path / "stopped"
     command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out)]
@@ -95,7 +118,7 @@ def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop):
         assert "the same command resumes from the last checkpoint" in stdout
     stopped_at = json.loads(checkpoint.read_text())["t"]
     assert 0 < stopped_at < 50
-    assert sweep(out) == uninterrupted
+    assert sweep(out, "--executor", resume_with) == uninterrupted
     run = read_run(next((out / "runs").glob("hoo-*.rrd")))
     assert list(run.iteration) == list(range(50))  # the rewritten recording has no repeats
 
@@ -104,6 +127,19 @@ def test_the_ray_executor_gives_the_same_results(small, tmp_path):
     pytest.importorskip("ray")
     _, local = small
     assert sweep(tmp_path / "ray", "--executor", "ray") == local
+
+
+def test_without_ray_the_ray_executor_says_how_to_install_it_and_writes_nothing(tmp_path):
+    out = tmp_path / "no-ray"
+    code = (
+        "import sys; sys.modules['ray'] = None  # as if Ray were not installed\n"
+        "from lab.cli import main\n"
+        f"main(['sweep', *{SMALL!r}, '--out', {str(out)!r}, '--executor', 'ray'])"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "--executor ray needs Ray" in result.stderr and "'.[ray]'" in result.stderr
+    assert not out.exists()  # nothing left that would refuse the retry with --executor local
 
 
 def test_a_sweep_refuses_a_directory_of_another_sweep(small, capsys):

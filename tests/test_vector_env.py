@@ -105,6 +105,42 @@ def test_bad_actions_and_settings_are_refused():
         env.reset(seed=[1, 2, 3])
 
 
+def test_make_vec_takes_gymnasiums_max_episode_steps():
+    envs = gym.make_vec(lab.ENV_ID, num_envs=3, max_episode_steps=4)
+    assert envs.unwrapped.max_steps == 4
+    envs.reset(seed=0, options={"layout": [11, 12, 21, 88, 25, 77, 81]})
+    for _ in range(3):
+        assert not envs.step(np.zeros(3, dtype=np.int64))[3].any()
+    assert envs.step(np.zeros(3, dtype=np.int64))[3].all()  # north into the wall, 4 steps
+    assert CollectVectorEnv(2, max_steps=9, max_episode_steps=20).max_steps == 9
+
+
+def test_info_carries_gymnasiums_key_masks():
+    env = CollectVectorEnv(2)
+    _, info = env.reset(
+        options={"layout": [[11, 12, 21, 88, 25, 77, 81], [12, 11, 21, 88, 25, 77, 81]]}
+    )
+    assert info["_steps"].tolist() == [True, True] and info["_collected"].tolist() == [False] * 2
+    _, _, terminated, _, info = env.step(np.array([4, 0]))  # a pickup on an empty cell
+    assert terminated.tolist() == [False, False]
+    _, _, terminated, _, info = env.step(np.array([1, 4]))  # game 0 steps onto the circle
+    assert info["collected"].tolist() == [-1, -1] and info["_collected"].tolist() == [False] * 2
+    _, _, terminated, _, info = env.step(np.array([4, 0]))
+    assert terminated.tolist() == [True, False]
+    assert info["_collected"].tolist() == [True, False] and info["collected"][0] == 0
+    assert info["_steps"].all()
+
+
+def test_step_takes_a_tensor_of_actions():
+    torch = pytest.importorskip("torch")
+    a, b = CollectVectorEnv(2), CollectVectorEnv(2)
+    a.reset(seed=5)
+    b.reset(seed=5)
+    for actions in ([1, 2], [4, 3], [0, 0]):
+        got, expected = a.step(torch.tensor(actions)), b.step(np.array(actions))
+        assert all(np.array_equal(x, y) for x, y in zip(got[:4], expected[:4], strict=True))
+
+
 def test_render_returns_the_current_frames():
     env = CollectVectorEnv(3, render_mode="rgb_array")
     obs, _ = env.reset(seed=1)

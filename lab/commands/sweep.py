@@ -145,13 +145,10 @@ def main(settings: SweepSettings) -> None:
     except KeyboardInterrupt:
         print(f"\nstopped; the same command resumes from the last checkpoint in {out}/checkpoints")
         raise SystemExit(130) from None
-    table = settings_of(results)
-    (out / "results.json").write_text(
-        json.dumps(
-            {"runs": [r.as_json() for r in results], "settings": [s.as_json() for s in table]},
-            indent=2,
-        )
-    )
+    rows = [s.as_json() for s in settings_of(results)]
+    runs = [r.as_json() for r in results]
+    (out / "results.json").write_text(json.dumps({"runs": runs, "settings": rows}, indent=2))
+    table = settings_of(results, paper=True)
     seeds = ", ".join(map(str, settings.seeds))
     lines = [
         f"# Sweep: preset {settings.preset}, skills {settings.skills}",

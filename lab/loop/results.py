@@ -27,7 +27,7 @@ class RunResult:
     name: str
     bandit: str
     params: dict[str, Any]
-    """the bandit's parameters: those the run was given (a recording holds all of them)"""
+    """the parameters the run was given (the bandit's others at their defaults)"""
     seed: int
     preset: str
     planned: int
@@ -57,7 +57,7 @@ class RunResult:
         return cls(
             name=config["name"],
             bandit=config["bandit"],
-            params=config["params"],
+            params=config.get("given_params", config["params"]),
             seed=int(config["seed"]),
             preset=config["preset"],
             planned=run.planned,

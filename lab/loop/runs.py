@@ -88,6 +88,7 @@ class Runs:
             "name": spec.name,
             "bandit": spec.bandit,
             "params": self.bandits[i].params,
+            "given_params": spec.params,
             "seed": spec.seed,
             "preset": spec.preset,
             "skills": list(self.source.names),

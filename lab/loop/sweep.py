@@ -98,15 +98,17 @@ def saved_state(group: Group) -> dict[str, Any] | None:
 
 
 def run_group(
-    group: Group, advanced: Callable[[str, int], None] = lambda name, t: None
+    group: Group,
+    advanced: Callable[[str, int], None] = lambda name, t: None,
+    say: Callable[[str], None] = lambda line: None,
 ) -> list[RunResult]:
     """Run (or resume) a group to the end; each run's results. `advanced(group, t)` hears
-    each iteration done."""
+    each iteration done, `say` the truth's start-up."""
     settings = group.settings
     state = saved_state(group)
     with skills.use_threads(settings.threads):
         source = load_source(settings.skills)
-        truth = Truth(source, settings.truth_layouts, settings.max_steps)
+        truth = Truth(source, settings.truth_layouts, settings.max_steps, say)
         every = settings.frames_every
         runs = Runs(
             list(group.specs),
@@ -155,7 +157,7 @@ def execute(
             done[name] = t
 
         if executor == "local":
-            return [result for job in jobs for result in run_group(job, advanced)]
+            return [result for job in jobs for result in run_group(job, advanced, bar.write)]
         return ray_execute(jobs, address, advanced)
 
 

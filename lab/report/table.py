@@ -40,11 +40,19 @@ def by_setting(
     for item in items:
         r = result(item)
         groups.setdefault(setting_key(r.preset, r.bandit, r.params), []).append(item)
-    order = {name: i for i, name in enumerate(bandits.NAMES)}
-    keys = list(groups)
-    if paper:
-        keys.sort(key=lambda k: (k[0], order.get(k[1], len(order)), k[1], k[2]))
+    keys = sorted(groups, key=paper_order) if paper else list(groups)
     return [(key, groups[key]) for key in keys]
+
+
+def paper_order(key: SettingKey) -> tuple:
+    """Presets, then bandits as Table 1 lists them, then params (numbers by value)."""
+    preset, bandit, params = key
+    order = {name: i for i, name in enumerate(bandits.NAMES)}
+    values = [
+        (k, (0, v, "") if isinstance(v, int | float) else (1, 0, json.dumps(v)))
+        for k, v in sorted(json.loads(params).items())
+    ]
+    return preset, order.get(bandit, len(order)), bandit, values
 
 
 def shown_params(bandit: str, params: dict[str, Any]) -> dict[str, Any]:
