@@ -83,7 +83,7 @@ def test_a_stable_baselines3_model_plays_through_predict_and_step():
     while not done:
         action, _ = model.predict(obs, deterministic=True)
         assert isinstance(action, np.ndarray) and action.shape == ()
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(action)
         done, steps = terminated or truncated, steps + 1
     assert steps == info["steps"] <= 30
     model.learn(total_timesteps=40)  # SB3's own loop steps the env too
