@@ -143,11 +143,12 @@ def run_in_subprocess(tmp_path, *args):
 
 
 def wait_for_rows(path, entity, n, timeout=90.0):
+    """Until the file holds `n` values of the entity's Scalars (its static styling not counted)."""
     start = time.monotonic()
     while time.monotonic() - start < timeout:
         if path.exists():
             try:
-                if rows(path, entity) >= n:
+                if len(scalars(path, entity)) >= n:
                     return
             except (OSError, ValueError, RuntimeError):  # read while being written
                 pass
@@ -169,8 +170,8 @@ def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
     process = run_in_subprocess(tmp_path, "--iterations", "100000")
     wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 3)
     process.send_signal(signal.SIGINT)
-    out, _ = process.communicate(timeout=60)
-    assert process.returncode == 0, out
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 0, out + err
     assert "stopped after" in out and str(tmp_path / "run.rrd") in out
     assert len(scalars(tmp_path / "run.rrd", "/bandit/reward")) >= 3
 
