@@ -132,7 +132,8 @@ def main(settings: SweepSettings) -> None:
     """Run the paper's grid (Table 1) x seeds, batched; resumes an interrupted sweep."""
     # Imported here, not above: `lab sweep --help` needs no torch.
     import lab
-    from lab.loop.sweep import execute, groups
+    from lab.loop.executors import execute
+    from lab.loop.sweep import groups
     from lab.report.table import markdown_table, settings_of
 
     check_directory(settings, lab.versions())

@@ -14,13 +14,10 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
-
-from tqdm import tqdm
 
 import skills
 from lab.loop.results import RunResult
@@ -140,61 +137,3 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     partial = path.with_suffix(".partial")
     partial.write_text(json.dumps(state))
     os.replace(partial, path)
-
-
-def execute(
-    jobs: list[Group], executor: str, address: str = "", progress: bool = True
-) -> list[RunResult]:
-    """Every group run to the end by the executor, with one progress bar over all iterations;
-    every run's results, in the groups' order."""
-    total = sum(job.settings.iterations for job in jobs)
-    done: dict[str, int] = {}
-    runs = sum(len(job.specs) for job in jobs)
-    with tqdm(total=total, disable=not progress, unit="it", desc=f"{runs} runs") as bar:
-
-        def advanced(name: str, t: int) -> None:
-            bar.update(t - done.get(name, 0))
-            done[name] = t
-
-        if executor == "local":
-            return [result for job in jobs for result in run_group(job, advanced, bar.write)]
-        return ray_execute(jobs, address, advanced)
-
-
-def ray_execute(
-    jobs: list[Group], address: str, advanced: Callable[[str, int], None]
-) -> list[RunResult]:
-    """Each group as a Ray task (on a local Ray instance, or the cluster at `address`); the
-    tasks tell their progress through a Ray queue, at most a few times a second each."""
-    import ray
-    from ray.util.queue import Queue
-
-    ray.init(address=address or None, include_dashboard=False, log_to_driver=False)
-    try:
-        queue = Queue()
-
-        def task(group: Group) -> list[RunResult]:
-            told = [0.0]
-
-            def tell(name: str, t: int) -> None:
-                if time.monotonic() - told[0] > 0.25 or t == group.settings.iterations:
-                    queue.put((name, t))
-                    told[0] = time.monotonic()
-
-            return run_group(group, tell)
-
-        remote = ray.remote(num_cpus=1)(task)
-        pending = [
-            remote.remote(Group(j.name, j.specs, j.directory.absolute(), j.settings, j.config))
-            for j in jobs
-        ]
-        waiting = list(pending)
-        while waiting:
-            _, waiting = ray.wait(waiting, timeout=0.25)
-            while not queue.empty():
-                advanced(*queue.get())
-        while not queue.empty():
-            advanced(*queue.get())
-        return [result for results in ray.get(pending) for result in results]
-    finally:
-        ray.shutdown()

@@ -1,0 +1,30 @@
+"""Running a sweep's groups to the end: in this process (local), or as Ray tasks
+(`lab.loop.ray_executor`, loaded only when asked for), under one progress bar."""
+
+from __future__ import annotations
+
+from tqdm import tqdm
+
+from lab.loop.results import RunResult
+from lab.loop.sweep import Group, run_group
+
+
+def execute(
+    jobs: list[Group], executor: str, address: str = "", progress: bool = True
+) -> list[RunResult]:
+    """Every group run to the end by the executor, with one progress bar over all iterations;
+    every run's results, in the groups' order."""
+    total = sum(job.settings.iterations for job in jobs)
+    done: dict[str, int] = {}
+    runs = sum(len(job.specs) for job in jobs)
+    with tqdm(total=total, disable=not progress, unit="it", desc=f"{runs} runs") as bar:
+
+        def advanced(name: str, t: int) -> None:
+            bar.update(t - done.get(name, 0))
+            done[name] = t
+
+        if executor == "local":
+            return [result for job in jobs for result in run_group(job, advanced, bar.write)]
+        from lab.loop.ray_executor import ray_execute  # Ray is an extra: loaded only here
+
+        return ray_execute(jobs, address, advanced)
