@@ -17,13 +17,15 @@ The subpackages, imports pointing down this list only:
 """
 
 import functools
+import os
 import platform
 from importlib import metadata
+from pathlib import Path
 
 from lab.env import ENV_ID
 
 __version__ = "0.1.0"
-__all__ = ["ENV_ID", "__version__", "versions"]
+__all__ = ["ENV_ID", "__version__", "versions", "write_atomically"]
 
 
 @functools.cache
@@ -36,3 +38,13 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             found[name] = "not installed"
     return {**found, "python": platform.python_version()}
+
+
+def write_atomically(path: str | Path, text: str) -> None:
+    """Write a text file whole or not at all: a kill mid-write leaves the previous file as it
+    was (written to PATH.partial, then renamed over PATH)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(text)
+    os.replace(partial, path)

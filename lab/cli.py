@@ -4,8 +4,9 @@ A subcommand's module (`lab.commands.<name>`) is imported only when it is dispat
 `lab --help` answers at once. Its settings dataclass (`<Name>Settings`) becomes its options (see
 `lab.commands.settings`); its `main(settings)` does the job, and its `epilog()`, if it has one,
 ends its --help. A mistake on the command line, or
-a setting the job refuses, prints one line naming the value and what is allowed, and exits 2
-(with LAB_DEBUG=1 in the environment, a refused setting shows its traceback instead).
+a setting the job refuses, or a file it cannot write, prints one line naming the value and what
+is allowed, and exits 2 (with LAB_DEBUG=1 in the environment, its traceback instead); Ctrl-C
+exits 130 with one line.
 """
 
 from __future__ import annotations
@@ -79,7 +80,17 @@ def main(argv: Sequence[str] | None = None) -> None:
             **{key: tuple(v) if isinstance(v, list) else v for key, v in args.items()}
         )
         module.main(settings)
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
+    except KeyboardInterrupt:
+        print(f"lab {name}: stopped by Ctrl-C", file=sys.stderr)
+        raise SystemExit(130) from None
+    except (ValueError, RuntimeError, OSError) as error:
         if os.environ.get("LAB_DEBUG"):
             raise
-        fail(str(error))
+        fail(one_line(error))
+
+
+def one_line(error: Exception) -> str:
+    """An error's message on one line; a file-system error as `PATH: what went wrong`."""
+    if isinstance(error, OSError) and error.filename is not None and error.strerror:
+        return f"{error.filename}: {error.strerror}"
+    return " ".join(str(error).split())

@@ -171,7 +171,7 @@ def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
     wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 3)
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
-    assert process.returncode == 0, out + err
+    assert process.returncode == 130, out + err  # stopped, not finished: not 0
     assert "stopped after" in out and str(tmp_path / "run.rrd") in out
     assert len(scalars(tmp_path / "run.rrd", "/bandit/reward")) >= 3
 

@@ -155,7 +155,7 @@ def test_a_sweep_refuses_a_directory_of_another_sweep(small, capsys):
     [
         ({"algorithms": ("ucb", "greedy")}, "--algorithms must name some of ucb, softmax"),
         ({"seeds": (0, 0)}, "--seeds must be distinct"),
-        ({"settings": 6}, "--settings must be in 1..5"),
+        ({"settings": 6}, "--settings must be a whole number in 1..5, got 6"),
         ({"address": "10.0.0.1:6379"}, "needs --executor ray"),
     ],
 )

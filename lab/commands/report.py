@@ -67,10 +67,15 @@ def main(settings: ReportSettings) -> None:
         )
     groups = by_setting(recorded, lambda pair: pair[0], paper=True)
     table, recordings = [], []
-    for (preset, bandit, _), pairs in groups:
+    for _, pairs in groups:
         results, runs = zip(*pairs, strict=True)
-        table.append(SettingResults(preset, bandit, results[0].params, results))
-        recordings.append(SettingRecordings(preset, bandit, results[0].params, runs))
+        first = results[0]
+        table.append(
+            SettingResults(first.preset, first.bandit, first.params, first.replicates, results)
+        )
+        recordings.append(
+            SettingRecordings(first.preset, first.bandit, first.params, first.replicates, runs)
+        )
     out = Path(settings.out)
     out.mkdir(parents=True, exist_ok=True)
     best = [s.key for s in best_settings(table)]

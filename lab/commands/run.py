@@ -15,7 +15,17 @@ from pathlib import Path
 from typing import Literal
 
 import bandits
-from lab.commands.settings import THREADS, command_line
+from lab.commands.outputs import check_new, writing
+from lab.commands.settings import (
+    MAX_ITERATIONS,
+    MAX_LAYOUTS,
+    MAX_SEED,
+    MAX_STEPS,
+    MAX_THREADS,
+    THREADS,
+    check_ranges,
+    command_line,
+)
 from lab.loop.preferences import PRESETS, preset_for
 from lab.loop.specs import RunSpec, params_text, parse_params, settable, value_text
 
@@ -28,9 +38,9 @@ class RunSettings:
     """the bandit algorithm"""
     param: tuple[str, ...] = field(default=(), metadata={"metavar": "NAME=VALUE"})
     """the bandit's parameters (below: each bandit's, with its defaults)"""
-    iterations: int = 1000
+    iterations: int = field(default=1000, metadata={"range": (1, MAX_ITERATIONS)})
     """iterations of Algorithm 1 (episodes)"""
-    seed: int = 0
+    seed: int = field(default=0, metadata={"range": (0, MAX_SEED)})
     """seed of the bandit, the layouts, the contexts and the hidden preference function"""
     preset: str = field(default="", metadata={"choices": PRESETS})
     """the preferences (default: the bandit's, paper or paper-contextual)"""
@@ -38,24 +48,23 @@ class RunSettings:
     """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
     out: str = ""
     """the recording's path (default: recordings/<run name>.rrd)"""
-    frames_every: int = 1
+    force: bool = False
+    """overwrite the recording if it exists"""
+    frames_every: int = field(default=1, metadata={"range": (0, MAX_ITERATIONS)})
     """record frames and value maps of every k-th episode (0: none)"""
-    max_steps: int = 1000
+    max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
     """step limit of an episode"""
     policy: Literal["greedy", "boltzmann"] = "greedy"
     """act greedily on the composed Q, or sample from its Boltzmann policy at the skills' tau"""
-    threads: int = THREADS
+    threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
     """torch threads (1 is robust on a busy machine)"""
-    truth_layouts: int = 1000
+    truth_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
     """fixed random layouts behind the oracle's expected returns"""
     progress: bool = True
     """show a progress bar"""
 
     def __post_init__(self) -> None:
-        if self.iterations < 1:
-            raise ValueError(f"--iterations must be >= 1, got {self.iterations}")
-        if self.frames_every < 0:
-            raise ValueError(f"--frames-every must be >= 0, got {self.frames_every}")
+        check_ranges(self)
         if self.preset and self.preset not in PRESETS:
             raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         if self.preset and self.preset != preset_for(self.bandit):
@@ -70,6 +79,11 @@ class RunSettings:
             return parse_params(self.bandit, ", ".join(self.param))
         except ValueError as error:
             raise ValueError(f"--param: {error}") from None
+
+    @property
+    def path(self) -> Path:
+        """Where the recording goes."""
+        return Path(self.out) if self.out else Path("recordings") / f"{self.spec().name}.rrd"
 
     def spec(self) -> RunSpec:
         return RunSpec(
@@ -97,9 +111,9 @@ def main(settings: RunSettings) -> None:
     from lab.loop.sources import load_source
     from lab.loop.truth import Truth
 
-    spec = settings.spec()
-    path = Path(settings.out) if settings.out else Path("recordings") / f"{spec.name}.rrd"
-    with skills.use_threads(settings.threads):
+    spec, path = settings.spec(), settings.path
+    with writing(path), skills.use_threads(settings.threads):
+        check_new(path, settings.force)
         source = load_source(settings.skills)
         truth = Truth(source, settings.truth_layouts, settings.max_steps, say=print)
         every = settings.frames_every
@@ -113,10 +127,11 @@ def main(settings: RunSettings) -> None:
             frames=lambda t: every > 0 and t % every == 0,
             config={
                 "iterations": settings.iterations,
-                "command": command_line("run", settings, leave_out=("progress",)),
+                "command": command_line("run", settings, leave_out=("progress", "force")),
             },
         )
         bar = tqdm(range(settings.iterations), disable=not settings.progress, unit="it")
+        stopped = False
         try:
             for _ in bar:
                 runs.step_all()
@@ -125,6 +140,7 @@ def main(settings: RunSettings) -> None:
         except KeyboardInterrupt:
             bar.close()
             print(f"\nstopped after {runs.t} iterations")
+            stopped = True
         finally:
             runs.close()
     params = params_text(runs.bandits[0].params)
@@ -141,3 +157,5 @@ def main(settings: RunSettings) -> None:
             f"{oracle['best_weight']:.2f} (expected return {oracle['best_mean_reward']:.4f})"
         )
     print(f"  recording: {path}\n  view it:   lab replay {path}")
+    if stopped:
+        raise SystemExit(130)

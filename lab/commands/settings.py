@@ -2,8 +2,9 @@
 
 Each field becomes an option `--field-name VALUE` (a bool: `--field-name/--no-field-name`; a
 tuple: several values), or a positional argument where the field says
-`metadata={"positional": True}`; `metadata={"choices": ...}` limits its values and
-`metadata={"metavar": ...}` names them in the help. The help of an
+`metadata={"positional": True}`; `metadata={"choices": ...}` limits its values,
+`metadata={"range": (low, high)}` bounds a number (`check_ranges` enforces it, and the help
+shows it) and `metadata={"metavar": ...}` names the values in the help. The help of an
 option is the docstring written under its field. `command_line` writes settings back as the
 quoted command that reproduces them.
 """
@@ -15,6 +16,8 @@ import ast
 import dataclasses
 import inspect
 import itertools
+import math
+import numbers
 import shlex
 import textwrap
 import types
@@ -24,12 +27,33 @@ from typing import Any
 THREADS = 1
 """The commands' default torch thread count: `skills.threads.DEFAULT_THREADS` (a test checks
 they agree), written here so that `lab COMMAND --help` need not load torch to show it."""
+MAX_ITERATIONS = 10**8
+MAX_STEPS = 10**6
+MAX_LAYOUTS = 10**5
+MAX_SEED = 2**32 - 1
+MAX_THREADS = 256
+"""Upper bounds of the commands' counts: far beyond any real use, within what numpy, torch and
+gymnasium take (seeds as numpy's legacy seeding does)."""
 
 
 def check_port(flag: str, port: int) -> None:
     """ValueError unless `port` is a TCP port number."""
     if not 1 <= port <= 65535:
         raise ValueError(f"{flag} must be a port in 1..65535, got {port}")
+
+
+def check_ranges(settings: Any) -> None:
+    """ValueError for the first field outside its `range` (or of the wrong kind of number)."""
+    hints = typing.get_type_hints(type(settings))
+    for field in dataclasses.fields(settings):
+        if "range" not in field.metadata:
+            continue
+        low, high = field.metadata["range"]
+        value, whole = getattr(settings, field.name), hints[field.name] is int
+        kind = "a whole number" if whole else "a number"
+        ok = isinstance(value, numbers.Integral if whole else numbers.Real)
+        if not ok or isinstance(value, bool) or not (math.isfinite(value) and low <= value <= high):
+            raise ValueError(f"{flag(field.name)} must be {kind} in {low}..{high}, got {value!r}")
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -62,8 +86,10 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
         if isinstance(kind, types.UnionType):  # `float | None`: optional, no default value
             kind = next(arg for arg in typing.get_args(kind) if arg is not type(None))
         options: dict[str, Any] = {"default": field.default, "dest": field.name}
-        shown = "" if field.default in (None, "", ()) else f" (default: {field.default})"
-        options["help"] = f"{docs.get(field.name, '')}{shown}"
+        shown = [] if field.default in (None, "", ()) else [f"default: {field.default}"]
+        if "range" in field.metadata:
+            shown.append("{} to {}".format(*field.metadata["range"]))
+        options["help"] = docs.get(field.name, "") + (f" ({'; '.join(shown)})" if shown else "")
         for key in ("choices", "metavar"):
             if key in field.metadata:
                 options[key] = field.metadata[key]

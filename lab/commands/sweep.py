@@ -28,7 +28,17 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from lab.commands.settings import THREADS
+from lab import write_atomically
+from lab.commands.outputs import writing
+from lab.commands.settings import (
+    MAX_ITERATIONS,
+    MAX_LAYOUTS,
+    MAX_SEED,
+    MAX_STEPS,
+    MAX_THREADS,
+    THREADS,
+    check_ranges,
+)
 from lab.loop.paper import PAPER_SEEDS, TABLE_1, table_1_specs
 
 NOT_RESULTS = ("executor", "address", "progress", "out")
@@ -46,9 +56,9 @@ class SweepSettings:
         default=tuple(TABLE_1), metadata={"choices": tuple(TABLE_1)}
     )
     """the bandits to sweep, each over its Table 1 settings"""
-    settings: int = 5
+    settings: int = field(default=5, metadata={"range": (1, 5)})
     """how many of each bandit's five Table 1 settings to sweep (the first k, as Table 1 lists)"""
-    iterations: int = 1000
+    iterations: int = field(default=1000, metadata={"range": (1, MAX_ITERATIONS)})
     """iterations of Algorithm 1 in every run"""
     seeds: tuple[int, ...] = PAPER_SEEDS
     """the seeds every setting runs with"""
@@ -56,19 +66,19 @@ class SweepSettings:
     """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
     out: str = ""
     """the sweep's directory (default: recordings/sweep-<preset>-<skills>)"""
-    frames_every: int = 100
+    frames_every: int = field(default=100, metadata={"range": (0, MAX_ITERATIONS)})
     """record frames and value maps of every k-th episode of each run (0: none)"""
-    checkpoint_every: int = 100
+    checkpoint_every: int = field(default=100, metadata={"range": (1, MAX_ITERATIONS)})
     """iterations between two checkpoints"""
     executor: Literal["local", "ray"] = "local"
     """local: all runs in this process; ray: a Ray task per algorithm"""
     address: str = ""
     """the Ray cluster to join (default: start a local Ray instance)"""
-    max_steps: int = 1000
+    max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
     """step limit of an episode"""
-    truth_layouts: int = 1000
+    truth_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
     """fixed random layouts behind the oracle's expected returns"""
-    threads: int = THREADS
+    threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
     """torch threads of each group"""
     progress: bool = True
     """show a progress bar"""
@@ -83,15 +93,10 @@ class SweepSettings:
             raise ValueError(f"--algorithms names a bandit twice: {' '.join(self.algorithms)}")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"--seeds must be distinct, got {' '.join(map(str, self.seeds))}")
-        if not 1 <= self.settings <= 5:
-            raise ValueError(f"--settings must be in 1..5 (Table 1 has five), got {self.settings}")
-        for name in ("iterations", "checkpoint_every", "threads", "truth_layouts", "max_steps"):
-            if getattr(self, name) < 1:
-                raise ValueError(
-                    f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}"
-                )
-        if self.frames_every < 0:
-            raise ValueError(f"--frames-every must be >= 0, got {self.frames_every}")
+        bad = [seed for seed in self.seeds if not 0 <= seed <= MAX_SEED]
+        if bad:
+            raise ValueError(f"--seeds must be whole numbers in 0..{MAX_SEED}, got {bad[0]}")
+        check_ranges(self)
         if self.address and self.executor != "ray":
             raise ValueError(f"--address {self.address} needs --executor ray")
         if self.executor == "ray" and importlib.util.find_spec("ray") is None:
@@ -125,7 +130,7 @@ def check_directory(settings: SweepSettings, versions: dict[str, str]) -> None:
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"{out} exists and holds no sweep; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    saved.write_text(json.dumps({"settings": config, "versions": versions}, indent=2))
+    write_atomically(saved, json.dumps({"settings": config, "versions": versions}, indent=2))
 
 
 def main(settings: SweepSettings) -> None:
@@ -134,21 +139,31 @@ def main(settings: SweepSettings) -> None:
     import lab
     from lab.loop.executors import execute
     from lab.loop.sweep import groups
+
+    out = settings.directory
+    with writing(out):
+        check_directory(settings, lab.versions())
+        specs = table_1_specs(settings.algorithms, settings.settings, settings.seeds)
+        print(f"sweep of {len(specs)} runs x {settings.iterations} iterations into {out}/")
+        jobs = groups(specs, settings.executor, out, settings, settings.results_settings())
+        try:
+            results = execute(jobs, settings.executor, settings.address, settings.progress)
+        except KeyboardInterrupt:
+            print(
+                f"\nstopped; the same command resumes from the last checkpoint in {out}/checkpoints"
+            )
+            raise SystemExit(130) from None
+        write_results(settings, results)
+
+
+def write_results(settings: SweepSettings, results: list) -> None:
+    """results.json and results.md, written whole or not at all; the table printed."""
     from lab.report.table import markdown_table, settings_of
 
-    check_directory(settings, lab.versions())
     out = settings.directory
-    specs = table_1_specs(settings.algorithms, settings.settings, settings.seeds)
-    print(f"sweep of {len(specs)} runs x {settings.iterations} iterations into {out}/")
-    jobs = groups(specs, settings.executor, out, settings, settings.results_settings())
-    try:
-        results = execute(jobs, settings.executor, settings.address, settings.progress)
-    except KeyboardInterrupt:
-        print(f"\nstopped; the same command resumes from the last checkpoint in {out}/checkpoints")
-        raise SystemExit(130) from None
     rows = [s.as_json() for s in settings_of(results)]
     runs = [r.as_json() for r in results]
-    (out / "results.json").write_text(json.dumps({"runs": runs, "settings": rows}, indent=2))
+    write_atomically(out / "results.json", json.dumps({"runs": runs, "settings": rows}, indent=2))
     table = settings_of(results, paper=True)
     seeds = ", ".join(map(str, settings.seeds))
     lines = [
@@ -161,6 +176,6 @@ def main(settings: SweepSettings) -> None:
         *markdown_table(table),
     ]
     text = "\n".join(lines) + "\n"
-    (out / "results.md").write_text(text)
+    write_atomically(out / "results.md", text)
     print(text)
     print(f"results: {out / 'results.md'}\nfigures: lab report {out} --out {out / 'report'}")

@@ -4,13 +4,30 @@ or read back from a recording (`lab report`): the rows of the one results table.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+import bandits
 from lab.loop.preferences import Preference
 from lab.record.reader import RecordedRun
+
+
+def replicate_settings(config: dict[str, Any]) -> dict[str, Any]:
+    """What else, beyond its preset, bandit and params, makes a run a replicate of another
+    (runs differing only in seed are): its skills, their tau, the policy, the step limit, the
+    truth's layouts and the planned iterations, as its /config has them (None if absent)."""
+    source = config.get("skill_source") or {}
+    return {
+        "skills": source.get("source"),
+        "skill_names": config.get("skills"),
+        "tau": config.get("tau"),
+        "policy": config.get("policy"),
+        "max_steps": config.get("max_steps"),
+        "truth_layouts": config.get("truth_layouts"),
+        "iterations": config.get("iterations"),
+    }
 
 
 def regret_rates(regret: np.ndarray) -> tuple[float, float]:
@@ -46,13 +63,21 @@ class RunResult:
     """the best-weight estimate w of the first skill (context-free presets only)"""
     best_weight: float | None
     """the oracle's best w (context-free presets only)"""
+    replicates: dict[str, Any] = field(default_factory=dict)
+    """`replicate_settings` of its configuration: runs that agree on it and on preset, bandit
+    and params are replicates"""
 
     @classmethod
     def of_recording(cls, run: RecordedRun) -> RunResult:
         """The numbers of a run read back from its recording."""
         config = run.config
+        if config["bandit"] not in bandits.NAMES:
+            raise ValueError(f"{run.path}: unknown bandit {config['bandit']!r} in its /config")
         estimate = float(run.estimate[-1])
-        contextual = Preference(config["preset"], int(config["seed"])).contextual
+        try:
+            contextual = Preference(config["preset"], int(config["seed"])).contextual
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"{run.path}: {error}") from None
         first, last = regret_rates(run.regret)
         return cls(
             name=config["name"],
@@ -68,6 +93,7 @@ class RunResult:
             regret_last=last,
             estimate=None if contextual or math.isnan(estimate) else estimate,
             best_weight=config.get("oracle", {}).get("best_weight"),
+            replicates=replicate_settings(config),
         )
 
     def as_json(self) -> dict[str, Any]:

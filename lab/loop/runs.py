@@ -33,7 +33,7 @@ from bandits.arms import ArmsBandit
 from lab.env.game import episode_returns
 from lab.env.vector import CollectVectorEnv
 from lab.loop.preferences import Preference
-from lab.loop.results import RunResult, regret_rates
+from lab.loop.results import RunResult, regret_rates, replicate_settings
 from lab.loop.sources import SkillSource
 from lab.loop.specs import RunSpec
 from lab.loop.truth import GRID, Truth
@@ -287,6 +287,7 @@ class Runs:
             regret_last=last,
             estimate=None if preference.contextual else float(self.bandits[i].best_weight()[0]),
             best_weight=self.configs[i].get("oracle", {}).get("best_weight"),
+            replicates=replicate_settings(self.configs[i]),
         )
 
     def close(self) -> None:

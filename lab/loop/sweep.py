@@ -13,12 +13,12 @@ runs' entries in the checkpoints another executor's groups left.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+import lab
 import skills
 from lab.loop.results import RunResult
 from lab.loop.runs import Runs
@@ -103,6 +103,7 @@ def run_group(
     each iteration done, `say` the truth's start-up."""
     settings = group.settings
     state = saved_state(group)
+    done = state is not None and state["t"] >= settings.iterations  # its recordings are whole
     with skills.use_threads(settings.threads):
         source = load_source(settings.skills)
         truth = Truth(source, settings.truth_layouts, settings.max_steps, say)
@@ -112,7 +113,7 @@ def run_group(
             source,
             truth,
             settings.max_steps,
-            record_to=lambda spec: group.directory / "runs" / f"{spec.name}.rrd",
+            record_to=lambda spec: None if done else group.directory / "runs" / f"{spec.name}.rrd",
             frames=lambda t: every > 0 and t % every == 0,
             config={"iterations": settings.iterations, "sweep": group.config},
             state=state,
@@ -133,7 +134,4 @@ def run_group(
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     """Write atomically: a kill mid-write leaves the previous checkpoint whole."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(".partial")
-    partial.write_text(json.dumps(state))
-    os.replace(partial, path)
+    lab.write_atomically(path, json.dumps(state))

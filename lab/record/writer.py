@@ -29,12 +29,14 @@ episodes). Entities:
 A recording is flushed after every iteration, so a killed run leaves a file readable up to
 its last finished iteration; `lab.record.reader.read_chunks` reads such a file back, even one
 cut mid-message. A run resumed from a checkpoint taken before iteration t rewrites its file
-with what it held before t and goes on from there (`RunRecording(..., keep_before=t)`).
+with what it held before t and goes on from there (`RunRecording(..., keep_before=t)`); the
+rewrite goes to a file beside it that then replaces it, so a kill never loses what it held.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -109,8 +111,11 @@ class RunRecording:
             APP_ID, recording_id=config["name"], batcher_config=batcher
         )
         contextual = config["preset"].endswith("contextual")
+        # A resumed file is rewritten beside itself, then renamed over the old one: a kill
+        # meanwhile leaves the old file whole (the stream goes on writing to the renamed file).
+        target = self.path.with_name(self.path.name + ".partial") if resumed else self.path
         self.stream.save(
-            self.path, default_blueprint=blueprint(self.skills, contextual, config["bandit"])
+            target, default_blueprint=blueprint(self.skills, contextual, config["bandit"])
         )
         self.stream.log("/config", rr.TextDocument(json.dumps(config, indent=2)), static=True)
         oracle = config.get("oracle", {})
@@ -125,6 +130,9 @@ class RunRecording:
             self.stream.log(entity, rr.SeriesLines(names=name), static=True)
         if kept:
             rr.send_chunks(kept, recording=self.stream)
+        if resumed:
+            self.stream.flush()
+            os.replace(target, self.path)
         self.step = 0
         self.batched = batched
         self._iteration = 0

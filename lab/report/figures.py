@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 import bandits
 from bandits.arms import weight_grid
 from lab.record.reader import RecordedRun
-from lab.report.table import Setting, SettingKey
+from lab.report.table import Setting, SettingKey, varying
 
 FIGURES = ("bandits.png", "mean_reward.png", "arms.png", "estimates.png", "regret.png")
 COMPARISONS = {
@@ -44,10 +44,11 @@ LEGEND_WIDTH = 40  # characters a line of a legend entry
 class SettingRecordings(Setting[RecordedRun]):
     """The recordings of one setting's runs: the figures' curves."""
 
-    def legend(self, named: bool) -> str:
-        """The params (led by the bandit's name when `named`) and the number of seeds."""
+    def legend(self, named: bool, names: tuple[str, ...] = ()) -> str:
+        """The params and the replicate settings `names` (led by the bandit's name when
+        `named`), and the number of seeds."""
         n = len(self.runs)
-        text = f"{self.bandit} {self.label}" if named else self.label
+        text = f"{self.bandit} {self.label(names)}" if named else self.label(names)
         return f"{text} ({n} seed{'' if n == 1 else 's'})"
 
     def stacked(self, series: str) -> tuple[np.ndarray, np.ndarray]:
@@ -88,16 +89,22 @@ def write_figures(
 
     for name in FIGURES:
         (out / name).unlink(missing_ok=True)  # no stale figure from an earlier report
-    figure = curves(compared, "mean_reward", "running mean reward", "best_mean_reward", True)
+    names = varying(settings)
+    reward = ("mean_reward", "running mean reward", "best_mean_reward")
+    figure = curves(compared, *reward, named=True, names=names)
     save("bandits.png", "The bandits compared, each at its best setting", figure)
-    reward = curves(panes, "mean_reward", "running mean reward", "best_mean_reward")
-    save("mean_reward.png", "Running mean reward of every setting", reward)
+    save(
+        "mean_reward.png",
+        "Running mean reward of every setting",
+        curves(panes, *reward, names=names),
+    )
     if finite:
-        save("arms.png", "Arm selections (final counts)", arm_bars(finite))
+        save("arms.png", "Arm selections (final counts)", arm_bars(finite, names))
     if continuous:
-        estimates = curves(continuous, "estimate", "best-w estimate", "best_weight")
+        estimates = curves(continuous, "estimate", "best-w estimate", "best_weight", names=names)
         save("estimates.png", "Best-weight estimates of HOO and Zooming", estimates)
-    save("regret.png", "Cumulative regret", curves(panes, "regret", "cumulative regret", None))
+    regret = curves(panes, "regret", "cumulative regret", None, names=names)
+    save("regret.png", "Cumulative regret", regret)
     return written
 
 
@@ -118,6 +125,7 @@ def curves(
     ylabel: str,
     oracle_key: str | None,
     named: bool = False,
+    names: tuple[str, ...] = (),
 ) -> Figure:
     """A panel per title: each setting's series, mean ± std across seeds, and the oracle's line.
 
@@ -128,7 +136,7 @@ def curves(
         for s in settings:
             iterations, matrix = s.stacked(series)
             mean, std = np.nanmean(matrix, axis=0), np.nanstd(matrix, axis=0)
-            label = textwrap.fill(s.legend(named), LEGEND_WIDTH)
+            label = textwrap.fill(s.legend(named, names), LEGEND_WIDTH)
             (line,) = ax.plot(iterations, mean, label=label)
             ax.fill_between(iterations, mean - std, mean + std, color=line.get_color(), alpha=0.2)
         lines = {v for s in settings for v in s.oracle(oracle_key)} if oracle_key else set()
@@ -145,7 +153,7 @@ def curves(
     return figure
 
 
-def arm_bars(settings: list[SettingRecordings]) -> Figure:
+def arm_bars(settings: list[SettingRecordings], names: tuple[str, ...] = ()) -> Figure:
     """A panel per setting: the final count of each arm, mean ± std across seeds."""
     figure, axes = panels(len(settings))
     for ax, s in zip(axes, settings, strict=True):
@@ -159,7 +167,7 @@ def arm_bars(settings: list[SettingRecordings]) -> Figure:
         ax.bar(positions, matrix.mean(axis=0), yerr=matrix.std(axis=0), capsize=2)
         labels, xlabel = arm_labels(s)
         ax.set_xticks(positions, labels, rotation=90 if len(positions) > 12 else 0)
-        setting = textwrap.fill(s.legend(False), LEGEND_WIDTH + 10)
+        setting = textwrap.fill(s.legend(False, names), LEGEND_WIDTH + 10)
         ax.set_title(f"{s.bandit} ({s.preset})\n{setting}", fontsize="medium")
         ax.set(xlabel=xlabel, ylabel="selections")
     return figure

@@ -21,14 +21,21 @@ from lab.loop.results import RunResult
 from lab.loop.specs import params_text, tunable
 
 T = TypeVar("T")
-SettingKey = tuple[str, str, str]
-"""(preset, bandit, params as sorted JSON)."""
+SettingKey = tuple[str, str, str, str]
+"""(preset, bandit, params as sorted JSON, what else makes replicates as sorted JSON)."""
 DIGITS = {"mean_reward": 4, "regret": 2, "regret_first": 4, "regret_last": 4, "estimate": 3}
 """The decimals each column shows."""
 
 
-def setting_key(preset: str, bandit: str, params: dict[str, Any]) -> SettingKey:
-    return preset, bandit, json.dumps(params, sort_keys=True)
+def setting_key(
+    preset: str, bandit: str, params: dict[str, Any], replicates: dict[str, Any]
+) -> SettingKey:
+    return (
+        preset,
+        bandit,
+        json.dumps(params, sort_keys=True),
+        json.dumps(replicates, sort_keys=True),
+    )
 
 
 def by_setting(
@@ -39,20 +46,21 @@ def by_setting(
     groups: dict[SettingKey, list[T]] = {}
     for item in items:
         r = result(item)
-        groups.setdefault(setting_key(r.preset, r.bandit, r.params), []).append(item)
+        key = setting_key(r.preset, r.bandit, r.params, r.replicates)
+        groups.setdefault(key, []).append(item)
     keys = sorted(groups, key=paper_order) if paper else list(groups)
     return [(key, groups[key]) for key in keys]
 
 
 def paper_order(key: SettingKey) -> tuple:
     """Presets, then bandits as Table 1 lists them, then params (numbers by value)."""
-    preset, bandit, params = key
+    preset, bandit, params, replicates = key
     order = {name: i for i, name in enumerate(bandits.NAMES)}
     values = [
         (k, (0, v, "") if isinstance(v, int | float) else (1, 0, json.dumps(v)))
         for k, v in sorted(json.loads(params).items())
     ]
-    return preset, order.get(bandit, len(order)), bandit, values
+    return preset, order.get(bandit, len(order)), bandit, values, replicates
 
 
 def shown_params(bandit: str, params: dict[str, Any]) -> dict[str, Any]:
@@ -77,16 +85,19 @@ class Setting(Generic[T]):
     preset: str
     bandit: str
     params: dict[str, Any]
+    replicates: dict[str, Any]
+    """what else its runs share (`lab.loop.results.replicate_settings`)"""
     runs: tuple[T, ...]
 
     @property
     def key(self) -> SettingKey:
-        return setting_key(self.preset, self.bandit, self.params)
+        return setting_key(self.preset, self.bandit, self.params, self.replicates)
 
-    @property
-    def label(self) -> str:
-        """The params a label names (— for none)."""
-        return params_text(shown_params(self.bandit, self.params), width=24) or "—"
+    def label(self, varying: tuple[str, ...] = ()) -> str:
+        """The params a label names (— for none), then the `varying` replicate settings."""
+        text = params_text(shown_params(self.bandit, self.params), width=24) or "—"
+        named = {key: self.replicates.get(key) for key in varying}
+        return f"{text} · {params_text(named, width=24)}" if varying else text
 
 
 @dataclass(frozen=True)
@@ -125,18 +136,31 @@ class SettingResults(Setting[RunResult]):
 def settings_of(results: Iterable[RunResult], paper: bool = False) -> list[SettingResults]:
     """The runs grouped into settings (see `by_setting`)."""
     return [
-        SettingResults(preset, bandit, json.loads(params), tuple(runs))
-        for (preset, bandit, params), runs in by_setting(results, lambda r: r, paper)
+        SettingResults(
+            runs[0].preset, runs[0].bandit, runs[0].params, runs[0].replicates, tuple(runs)
+        )
+        for _, runs in by_setting(results, lambda r: r, paper)
     ]
 
 
-def best_settings(settings: list[SettingResults]) -> list[SettingResults]:
-    """Each (preset, bandit)'s setting of highest final mean reward (mean across seeds)."""
-    best: dict[tuple[str, str], SettingResults] = {}
+def varying(settings: Iterable[Setting]) -> tuple[str, ...]:
+    """The replicate settings that differ between the settings (labels name them)."""
+    values: dict[str, set[str]] = {}
     for s in settings:
-        held = best.get((s.preset, s.bandit))
+        for key, value in s.replicates.items():
+            values.setdefault(key, set()).add(json.dumps(value, sort_keys=True))
+    return tuple(key for key, seen in values.items() if len(seen) > 1)
+
+
+def best_settings(settings: list[SettingResults]) -> list[SettingResults]:
+    """Each bandit's setting of highest final mean reward (mean across seeds), among the
+    settings of its preset and replicate settings."""
+    best: dict[tuple[str, str, str], SettingResults] = {}
+    for s in settings:
+        among = (s.preset, s.bandit, s.key[3])
+        held = best.get(among)
         if held is None or s.stat("mean_reward")[0] > held.stat("mean_reward")[0]:
-            best[s.preset, s.bandit] = s
+            best[among] = s
     return list(best.values())
 
 
@@ -180,12 +204,13 @@ HEADER = (
 def markdown_table(settings: list[SettingResults]) -> list[str]:
     """The table's lines, then each bandit's best setting."""
     lines = [HEADER, "|---|---|---|---|---|---|---|---|---|---|"]
+    names = varying(settings)
     for s in settings:
         weights = sorted({run.best_weight for run in s.runs if run.best_weight is not None})
         cells = [
             s.preset,
             s.bandit,
-            s.label,
+            s.label(names),
             seeds_text([run.seed for run in s.runs]),
             iterations_text(s),
             s.cell("mean_reward"),
@@ -197,5 +222,6 @@ def markdown_table(settings: list[SettingResults]) -> list[str]:
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     lines += ["", "Best setting of each bandit (highest final mean reward):", ""]
     for s in best_settings(settings):
-        lines.append(f"- {s.bandit} ({s.preset}): {s.label}, mean reward {s.cell('mean_reward')}")
+        best = s.cell("mean_reward")
+        lines.append(f"- {s.bandit} ({s.preset}): {s.label(names)}, mean reward {best}")
     return lines
