@@ -12,6 +12,8 @@ exits 130 with one line.
 from __future__ import annotations
 
 import argparse
+import ctypes
+import ctypes.util
 import importlib
 import os
 import sys
@@ -52,8 +54,21 @@ def settings_class(name: str, module: object) -> type:
     return getattr(module, f"{name.capitalize()}Settings")
 
 
+def fixed_mmap_threshold(threshold: int = 1 << 20) -> None:
+    """Serve allocations of `threshold` bytes and more by mmap, returned to the system when
+    freed. glibc raises its threshold after each large free, after which torch's buffers of
+    a batch (tens of MB) come from the heap and fragment it: the start-up's peak memory then
+    varied between 0.35 and 0.8 GB from run to run. Elsewhere than glibc, nothing changes."""
+    M_MMAP_THRESHOLD = -3
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c")).mallopt(M_MMAP_THRESHOLD, threshold)
+    except (OSError, AttributeError, TypeError):
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Run `lab COMMAND [OPTIONS]`."""
+    fixed_mmap_threshold()
     argv = list(sys.argv[1:] if argv is None else argv)
     top = _Parser(
         prog="lab",

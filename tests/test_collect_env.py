@@ -190,6 +190,8 @@ def test_layouts_as_row_col_pairs_and_bad_layouts():
         ([0, 12, 21, 88, 25, 77, 81], "wall"),
         ([11, 12, 12, 88, 25, 77, 81], "two objects"),
         ([11, 12, 21], "7 cells"),
+        ([(1, 1), (1, 2), (2, 1), (8, 8), (2, 12), (7, 7), (8, 1)], r"row and col in 0..9"),
+        ([(1, 1), (1, 2), (2, 1), (8, 8), (-1, 5), (7, 7), (8, 1)], r"row and col in 0..9"),
     ]:
         with pytest.raises(ValueError, match=message):
             env.reset(options={"layout": bad})

@@ -116,7 +116,11 @@ def check_layout(layout: Sequence | np.ndarray) -> np.ndarray:
     The objects need distinct free cells; the agent may stand on an object, as it does mid-game.
     """
     array = np.asarray(layout)
-    if array.shape == (1 + N_OBJECTS, 2):
+    if array.shape == (1 + N_OBJECTS, 2) and np.issubdtype(array.dtype, np.integer):
+        if array.min() < 0 or array.max() >= SIZE:
+            raise ValueError(
+                f"layout {array.tolist()}: a (row, col) pair needs row and col in 0..{SIZE - 1}"
+            )
         array = array[:, 0] * SIZE + array[:, 1]
     if array.shape != (1 + N_OBJECTS,) or not np.issubdtype(array.dtype, np.integer):
         raise ValueError(

@@ -25,6 +25,8 @@ from lab.oracle.exact import greedy_returns
 GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
 """The weights w of the first skill at which the truth is tabulated: 0, 0.01, ..., 1."""
 TRUTH_SEED = 2026
+WEIGHTS_AT_ONCE = 8
+"""Weights `Truth.prepare` plays in one batched pass."""
 
 
 def weight_key(w: float) -> float:
@@ -65,19 +67,24 @@ class Truth:
         return self._outcomes[key]
 
     def prepare(self, weights: Iterable[float]) -> None:
-        """Play every weight not seen yet on all layouts, in one batched pass."""
+        """Play every weight not seen yet on all layouts, WEIGHTS_AT_ONCE weights a batched
+        pass (all of `GRID` at once would hold 101 composed Q tables: 230 MB for 1,000
+        layouts)."""
         new = sorted({weight_key(w) for w in weights} - self._outcomes.keys())
-        if not new:
-            return
         n = len(self.layouts)
-        q = np.concatenate([skills.compose(self.maps, [w, 1.0 - w], self.tau) for w in new])
-        _, steps, collected = greedy_returns(
-            q, np.tile(self.layouts, (len(new), 1)), np.zeros(N_OBJECTS), max_steps=self.max_steps
-        )
-        for k, w in enumerate(new):
-            got, took = collected[k * n : (k + 1) * n], steps[k * n : (k + 1) * n]
-            share = np.bincount(got[got >= 0], minlength=N_OBJECTS) / n
-            self._outcomes[w] = share, float(took.mean())
+        for start in range(0, len(new), WEIGHTS_AT_ONCE):
+            chunk = new[start : start + WEIGHTS_AT_ONCE]
+            q = np.concatenate([skills.compose(self.maps, [w, 1.0 - w], self.tau) for w in chunk])
+            _, steps, collected = greedy_returns(
+                q,
+                np.tile(self.layouts, (len(chunk), 1)),
+                np.zeros(N_OBJECTS),
+                max_steps=self.max_steps,
+            )
+            for k, w in enumerate(chunk):
+                got, took = collected[k * n : (k + 1) * n], steps[k * n : (k + 1) * n]
+                share = np.bincount(got[got >= 0], minlength=N_OBJECTS) / n
+                self._outcomes[w] = share, float(took.mean())
 
     def mean_return(self, w: float, values: np.ndarray, step_cost: float) -> float:
         share, steps = self.outcomes(w)

@@ -42,17 +42,20 @@ def play_greedy(
     return returns, steps, collected
 
 
-def cell_frames(layouts: np.ndarray) -> np.ndarray:
-    """Frames [L * 58, ...] of each layout with the agent on each free cell, in cell order."""
+def cell_states(layouts: np.ndarray) -> np.ndarray:
+    """Layouts [L * 58, 7]: each layout with the agent on each free cell, in cell order."""
     states = np.repeat(layouts, N_FREE, axis=0)
     states[:, 0] = np.tile(FREE_CELLS, len(layouts))
-    return draw_layouts(states)
+    return states
 
 
-def q_maps(q: QFunction, layouts: np.ndarray, batch: int = 1024) -> np.ndarray:
-    """The Q-values [L, 58, 5] of every free cell of each layout, as `q` sees them."""
-    frames = cell_frames(layouts)
-    values = [np.asarray(q(frames[i : i + batch])) for i in range(0, len(frames), batch)]
+def q_maps(q: QFunction, layouts: np.ndarray, batch: int = 256) -> np.ndarray:
+    """The Q-values [L, 58, 5] of every free cell of each layout, as `q` sees them: frames
+    drawn `batch` at a time (a thousand layouts' 58,000 frames at once would take 1.2 GB)."""
+    states = cell_states(layouts)
+    values = [
+        np.asarray(q(draw_layouts(states[i : i + batch]))) for i in range(0, len(states), batch)
+    ]
     return np.concatenate(values).reshape(len(layouts), N_FREE, -1)
 
 
