@@ -25,6 +25,8 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+import numpy as np
+
 from bandits._core import TIE_RULES, TIE_TOL, Bandit
 from bandits.exp3 import Exp3
 from bandits.hoo import HOO
@@ -40,6 +42,7 @@ __all__ = [
     "FINITE",
     "HOO",
     "NAMES",
+    "STATE_KEYS",
     "TIE_RULES",
     "TIE_TOL",
     "UCB",
@@ -97,10 +100,96 @@ def make(name: str, *, seed: int, **params: Any) -> Bandit:
     return _class(name)(seed=seed, **params)
 
 
+STATE_KEYS: dict[str, tuple[type, ...]] = {
+    "format": (int,),
+    "name": (str,),
+    "seed": (int,),
+    "params": (dict,),
+    "t": (int,),
+    "rng": (dict,),
+    "pending": (int, type(None)),
+    "pending_context": (list, type(None)),
+    "state": (dict,),
+}
+"""What a ``state_dict()`` holds at its top level, and the JSON types each key takes."""
+
+
 def from_state_dict(state: dict[str, Any]) -> Bandit:
-    """Rebuild a bandit from ``state_dict()`` output (after a JSON round trip, too)."""
-    if not isinstance(state, dict) or "name" not in state:
-        raise ValueError("not a bandit state_dict: it has no 'name'")
+    """Rebuild a bandit from ``state_dict()`` output (after a JSON round trip, too).
+
+    ValueError naming what is missing or wrong: not a dict, a key missing or of the wrong
+    type (``STATE_KEYS``), an unknown name or parameter, or an algorithm's own state that does
+    not fit its parameters (missing entries, wrong shapes, values that are not numbers).
+    """
+    if not isinstance(state, dict):
+        raise ValueError(f"not a bandit state_dict: a JSON object is needed, got {_kind(state)}")
+    missing = [key for key in STATE_KEYS if key not in state]
+    if missing:
+        raise ValueError(f"not a bandit state_dict: it has no {', '.join(map(repr, missing))}")
+    for key, types in STATE_KEYS.items():
+        value = state[key]
+        if isinstance(value, bool) or not isinstance(value, types):
+            allowed = " or ".join("null" if t is type(None) else t.__name__ for t in types)
+            raise ValueError(f"bandit state_dict's {key!r} must be {allowed}, got {_kind(value)}")
+    for key in ("t", "pending"):
+        if state[key] is not None and state[key] < 0:
+            raise ValueError(f"bandit state_dict's {key!r} must be >= 0, got {state[key]}")
+    if "seed" in state["params"]:
+        raise ValueError("bandit state_dict's 'params' must not hold 'seed' (it is its own key)")
     bandit = make(state["name"], seed=state["seed"], **state["params"])
-    bandit.load_state_dict(state)
+    context = state["pending_context"]
+    if context is not None and (not bandit.takes_context or len(context) != bandit.context_dim):
+        dim = bandit.context_dim if bandit.takes_context else None
+        raise ValueError(
+            f"bandit state_dict's 'pending_context' must be null or {dim} numbers for "
+            f"{bandit.name!r}, got a list of {len(context)}"
+        )
+    _check_entries(bandit, state["state"])
+    try:
+        bandit.load_state_dict(state)
+        context = np.zeros(bandit.context_dim) if bandit.takes_context else None
+        bandit.info(context)  # reads every part of the state; draws nothing
+        bandit.best_weight(context)
+    except (KeyError, TypeError, IndexError, ValueError, np.linalg.LinAlgError) as error:
+        raise ValueError(f"bandit state_dict of {state['name']!r} does not load: {error}") from None
     return bandit
+
+
+def _kind(value: Any) -> str:
+    """A JSON value's kind, for a message."""
+    return {dict: "an object", list: "a list", str: "a string", type(None): "null"}.get(
+        type(value), f"{type(value).__name__} {value!r}"
+    )
+
+
+def _check_entries(bandit: Bandit, state: dict[str, Any]) -> None:
+    """ValueError unless ``state`` (a state_dict's "state") has the entries and shapes that
+    ``bandit``'s own has: the same shapes where its parameters fix them, and where the
+    algorithm grows (hoo's nodes, zooming's arms) one length shared by every entry."""
+    fresh = bandit.state_dict()["state"]
+    if set(state) != set(fresh):
+        raise ValueError(
+            f"bandit state_dict of {bandit.name!r}: its 'state' must hold "
+            f"{', '.join(sorted(fresh))}; got {', '.join(sorted(map(str, state))) or 'nothing'}"
+        )
+    lengths = set()
+    for key, value in state.items():
+        try:
+            shape = np.asarray(value, dtype=float).shape
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"bandit state_dict of {bandit.name!r}: state {key!r} must be an array of numbers"
+            ) from None
+        want = np.asarray(fresh[key], dtype=float).shape
+        grows = bandit.name in CONTINUOUS
+        if len(shape) != len(want) or shape[grows:] != want[grows:]:
+            raise ValueError(
+                f"bandit state_dict of {bandit.name!r}: state {key!r} has shape {shape}, "
+                f"its parameters give {('n', *want[1:]) if grows else want}"
+            )
+        lengths.add(shape[0] if shape else 0)
+    if bandit.name in CONTINUOUS and len(lengths) > 1:
+        raise ValueError(
+            f"bandit state_dict of {bandit.name!r}: its state's entries must have one length, "
+            f"got {sorted(lengths)}"
+        )

@@ -1,5 +1,6 @@
 """Every bad input is a ValueError whose message names the bad value (and what is allowed)."""
 
+import json
 import math
 import re
 
@@ -193,3 +194,94 @@ def test_load_state_dict_of_another_algorithm_or_other_params():
         bandits.make("ucb", seed=0, alpha=1.0).load_state_dict(state)
     with pytest.raises(ValueError, match="not a bandit state_dict"):
         bandits.make("ucb", seed=0).load_state_dict({"name": "ucb"})
+
+
+def saved(name: str = "linucb") -> dict:
+    """A bandit's state after a few rounds, through JSON."""
+    b = bandits.make(name, seed=0, **({"context_dim": 5} if name in bandits.CONTEXTUAL else {}))
+    x = np.ones(5) if b.takes_context else None
+    for _ in range(3):
+        b.update(b.select(x), 0.5, x)
+    return json.loads(json.dumps(b.state_dict()))
+
+
+@pytest.mark.parametrize("name", bandits.NAMES)
+def test_from_state_dict_round_trips_every_bandit(name):
+    state = saved(name)
+    assert bandits.from_state_dict(state).state_dict() == state
+
+
+@pytest.mark.parametrize("key", bandits.STATE_KEYS)
+def test_from_state_dict_names_a_missing_key(key):
+    state = saved()
+    del state[key]
+    with pytest.raises(ValueError, match=re.escape(f"not a bandit state_dict: it has no {key!r}")):
+        bandits.from_state_dict(state)
+
+
+WRONG = [
+    # (key, value, text the message must contain)
+    ("seed", "0", "'seed' must be int, got a string"),
+    ("seed", True, "'seed' must be int, got bool True"),
+    ("seed", -1, "seed must be an integer >= 0; got -1"),
+    ("name", ["linucb"], "'name' must be str, got a list"),
+    ("name", "linucb2", "unknown bandit 'linucb2'; valid names: ucb"),
+    ("params", [1.0], "'params' must be dict, got a list"),
+    ("params", {"alpha": "big"}, "alpha must be a finite number >= 0; got 'big'"),
+    ("params", {"temperature": 1.0}, "unknown parameter(s) temperature for bandit 'linucb'"),
+    ("params", {"seed": 1, "context_dim": 5}, "'params' must not hold 'seed'"),
+    ("t", 1.5, "'t' must be int, got float 1.5"),
+    ("t", -2, "'t' must be >= 0, got -2"),
+    ("rng", "pcg", "'rng' must be dict, got a string"),
+    ("rng", {"bit_generator": "MT19937"}, "bandit state_dict of 'linucb' does not load"),
+    ("pending", "3", "'pending' must be int or null, got a string"),
+    ("pending", -1, "'pending' must be >= 0, got -1"),
+    ("pending", 99, "bandit state_dict of 'linucb' does not load"),
+    ("pending_context", [1.0], "'pending_context' must be null or 5 numbers for 'linucb'"),
+    ("state", None, "'state' must be dict, got null"),
+    ("state", {"counts": []}, "its 'state' must hold A_inv, b, counts, theta; got counts"),
+    ("format", 2, "does not load: not a bandit state_dict of format 1"),
+]
+
+
+@pytest.mark.parametrize(("key", "value", "message"), WRONG)
+def test_from_state_dict_names_a_wrong_value(key, value, message):
+    state = saved()
+    state[key] = value
+    with pytest.raises(ValueError, match=re.escape(message)):
+        bandits.from_state_dict(state)
+
+
+@pytest.mark.parametrize(
+    ("name", "entry", "value", "message"),
+    [
+        (
+            "linucb",
+            "theta",
+            [[0.0] * 5] * 10,
+            "state 'theta' has shape (10, 5), its parameters give (11, 5)",
+        ),
+        ("linucb", "counts", ["a"] * 11, "state 'counts' must be an array of numbers"),
+        ("ucb", "sums", [0.0] * 3, "state 'sums' has shape (3,), its parameters give (11,)"),
+        ("hoo", "count", [1, 2], "its state's entries must have one length, got [2,"),
+        ("hoo", "lo", [0.0, 0.0], "state 'lo' has shape (2,), its parameters give ('n', 1)"),
+        (
+            "zooming",
+            "points",
+            [[0.5]],
+            "state 'points' has shape (1, 1), its parameters give ('n',)",
+        ),
+        ("hoo", "left", [99] * 9, "bandit state_dict of 'hoo' does not load: list index out"),
+    ],
+)
+def test_from_state_dict_names_an_algorithm_state_that_does_not_fit(name, entry, value, message):
+    state = saved(name)
+    state["state"][entry] = value
+    with pytest.raises(ValueError, match=re.escape(message)):
+        bandits.from_state_dict(state)
+
+
+@pytest.mark.parametrize("state", [None, [], "linucb", 3])
+def test_from_state_dict_of_something_else(state):
+    with pytest.raises(ValueError, match="not a bandit state_dict: a JSON object is needed"):
+        bandits.from_state_dict(state)

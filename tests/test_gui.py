@@ -3,7 +3,7 @@ test (in this process, or a real `lab gui` subprocess for Ctrl-C), on the oracle
 
 Each browser test saves a screenshot of the page as it ended, pass or fail, to
 `tests/screenshots/<test name>.png` (the folder's contents are not committed). Nothing here
-measures time; `benchmarks/gui_speed.py` does.
+measures time; `benchmarks/gui_speed.py` does. Who may connect is tests/test_gui_security.py's.
 """
 
 import json
@@ -13,6 +13,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,15 +70,20 @@ def browser():
 
 @pytest.fixture
 def live(tmp_path):
-    """A fresh `lab gui` in this process: oracle skills, a small truth, a recording path."""
+    """A fresh `lab gui` in this process: oracle skills, a small truth, a recording path, its
+    files directory `tmp_path`."""
     with skills.use_threads(1):
-        session = Session("oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd")
+        session = Session(
+            "oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd", files=tmp_path
+        )
         served = LiveGui(session, "127.0.0.1", free_port())
         yield served
         served.close()
 
 
 def open_page(browser, url: str) -> Page:
+    """A new browser context on `url` (the page's URL with its token), once the page shows."""
+    assert "?token=" in url, url
     page = browser.new_context(viewport={"width": 1500, "height": 1000}).new_page()
     page.goto(url)
     expect(page.get_by_text("no episode finished yet")).to_be_visible(timeout=TIMEOUT_MS)
@@ -181,7 +187,7 @@ def test_a_context_shows_the_bandits_and_the_oracles_weights(live, page, tmp_pat
     state = tmp_path / "linucb.json"
     state.write_text(json.dumps(trained.state_dict()))
     shows(page, "bandit: none yet")
-    enter(page, "bandit state", str(state), "Load state")
+    enter(page, "bandit state", "linucb.json", "Load state")  # relative to --files
     shows(page, "bandit (linucb, loaded, t = 60)")
     before = control(page, "x[0:5]").input_value()
     click(page, "Draw random context")
@@ -195,7 +201,7 @@ def test_a_context_shows_the_bandits_and_the_oracles_weights(live, page, tmp_pat
     shows(page, f"w = {bandit_w:.2f} on the simplex")
 
 
-def test_a_bandit_run_started_in_the_page_grows_its_plot(live, page):
+def test_a_bandit_run_started_in_the_page_grows_its_plot_and_its_state_saves(live, page, tmp_path):
     page.get_by_role("tab", name="Bandit mode").click()
     enter(page, "parameters", "v1=0.5, rho=0.7", "Start")
     shows(page, "hoo (v1=0.5, rho=0.7), paper, seed 0")
@@ -211,6 +217,21 @@ def test_a_bandit_run_started_in_the_page_grows_its_plot(live, page):
     assert live.page.learning_plot.data[0].size >= t_early + 5
     click(page, "Stop run")
     shows(page, "stopped")
+    # its state saved, inside --files, and never over a file unless the page says so
+    enter(page, "bandit state", "states/hoo.json", "Save state")
+    shows(page, f"saved hoo's state (t = {live.session.run.view.t}) to {tmp_path}/states/hoo.json")
+    saved = (tmp_path / "states" / "hoo.json").read_text()
+    click(page, "Save state")
+    shows(page, "Refused: " + f"{tmp_path}/states/hoo.json exists: tick overwrite to replace it")
+    assert (tmp_path / "states" / "hoo.json").read_text() == saved
+    page.get_by_label("overwrite").check()
+    click(page, "Save state")
+    shows(page, f"to {tmp_path}/states/hoo.json")
+    expect(page.get_by_label("overwrite")).not_to_be_checked()  # asked once, for one save
+    assert json.loads((tmp_path / "states" / "hoo.json").read_text())["name"] == "hoo"
+    enter(page, "bandit state", "../outside.json", "Save state")
+    shows(page, f"Refused: '../outside.json' leads outside {tmp_path}/ (lab gui --files)")
+    assert not (tmp_path.parent / "outside.json").exists()
 
 
 def scalar_rows(path: Path, entity: str) -> int:
@@ -302,16 +323,113 @@ def test_a_sweep_checkpoint_loads_as_the_context_panels_bandit(tmp_path):
     runs = Runs(specs, source, Truth(source, n_layouts=50), max_steps=200)
     for _ in range(3):
         runs.step_all()
-    checkpoint = tmp_path / "all.json"
+    checkpoint = tmp_path / "sweep-paper-oracle" / "checkpoints" / "all.json"
+    checkpoint.parent.mkdir(parents=True)
     checkpoint.write_text(json.dumps(runs.state_dict()))
-    session = Session("oracle", truth_layouts=50, max_steps=200)
+    session = Session("oracle", truth_layouts=50, max_steps=200, files=tmp_path)
     try:
-        session.load_state(f"{checkpoint}#{specs[1].name}")
+        file = "sweep-paper-oracle/checkpoints/all.json"  # relative to --files
+        session.load_state(f"{file}#{specs[1].name}")
         assert session.loaded.state_dict() == runs.bandits[1].state_dict()
         assert session.pref_seed == 43 and session.context_bandit == "loaded"
-        session.load_state(str(checkpoint))  # its first contextual run
+        session.load_state(file)  # its first contextual run
         assert session.loaded.state_dict() == runs.bandits[1].state_dict()
         with pytest.raises(ValueError, match="has no run 'nope'; it has ucb-"):
-            session.load_state(f"{checkpoint}#nope")
+            session.load_state(f"{file}#nope")
+        with pytest.raises(ValueError, match="is an absolute path: .* only inside"):
+            session.load_state(f"{checkpoint}#{specs[1].name}")
     finally:
         session.close()
+
+
+def lab_gui(*options: str) -> subprocess.Popen:
+    """A real `lab gui` on the oracle skills and a free port, its output in one pipe."""
+    argv = [sys.executable, "-m", "lab", "gui", "--skills", "oracle", "--truth-layouts", "20"]
+    return subprocess.Popen(
+        [*argv, "--port", str(free_port()), *options],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def refused_at_once(*options: str) -> str:
+    """The one line a `lab gui` refusing its options prints (it must exit 2 at once)."""
+    process = lab_gui(*options)
+    output, _ = process.communicate(timeout=120)
+    assert process.returncode == 2, output
+    assert output.count("\n") == 1 and output.startswith("error: "), output
+    return output
+
+
+def test_record_is_claimed_at_start_up_new_and_writable(tmp_path):
+    existing = tmp_path / "old.rrd"
+    existing.write_bytes(b"a recording")
+    said = refused_at_once("--record", str(existing))
+    assert f"{existing} exists: --force overwrites it, or --record names another file" in said
+    assert existing.read_bytes() == b"a recording"
+    said = refused_at_once("--record", "/proc/x.rrd")
+    assert "--record /proc/x.rrd cannot be written" in said
+    said = refused_at_once("--record", str(existing / "x.rrd"))  # under a regular file
+    assert f"--record {existing / 'x.rrd'} cannot be written: " in said
+    said = refused_at_once("--files", str(existing))
+    assert f"--files must name a directory, got {str(existing)!r}" in said
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["old.rrd"]
+
+
+def test_a_second_lab_gui_on_the_same_record_is_refused(tmp_path):
+    record = tmp_path / "same.rrd"
+    first = lab_gui("--record", str(record))
+    try:
+        assert first.stdout.readline().startswith("loading skills"), "the first did not start"
+        said = refused_at_once("--record", str(record))
+        assert f"{record} is being written by another process (pid {first.pid})" in said
+        first.send_signal(signal.SIGINT)
+        output, _ = first.communicate(timeout=60)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+    assert first.returncode == 0 and "lab gui stopped." in output, output
+    assert not record.exists() and not (tmp_path / "same.rrd.lock").exists()
+
+
+def wait_until(done, what: str, seconds: float = 60) -> None:
+    end = time.monotonic() + seconds
+    while not done():
+        assert time.monotonic() < end, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+START = {"bandit": "ucb", "params": "", "seed": 0, "iterations": 2}
+
+
+def test_later_runs_record_to_the_next_free_file_and_a_bad_one_is_refused_in_the_page(tmp_path):
+    (tmp_path / "gui-2.rrd").write_bytes(b"kept")
+    (tmp_path / "afile").write_text("a regular file")
+    session = Session("oracle", truth_layouts=20, max_steps=200, record=tmp_path / "gui.rrd")
+    try:
+        recorded = []
+        for _ in range(2):
+            session.apply({"start_run": START})
+            assert session.messages["bandit"] == "", session.messages
+            wait_until(lambda: not session.run.going, "the run to end")
+            recorded.append(session.run.record.name)
+        assert recorded == ["gui.rrd", "gui-3.rrd"]
+        assert (tmp_path / "gui-2.rrd").read_bytes() == b"kept"
+        for bad in (tmp_path / "afile" / "x.rrd", Path("/proc/x.rrd")):
+            session.record, session.runs_started = bad, 0
+            session.apply({"start_run": START})
+            assert session.messages["bandit"].startswith("Refused: "), session.messages
+            assert str(bad) in session.messages["bandit"]
+        assert session.runs_started == 0
+        session.apply({"step": 1})  # the session goes on
+        assert session.steps == 1
+    finally:
+        session.close()
+
+
+def test_a_loop_that_fails_ends_with_its_failure_kept(live):
+    live.page.mailbox.put("no such request")  # what no page sends: a KeyError escapes apply
+    wait_until(lambda: not live.alive, "the loop to end")
+    assert isinstance(live.failure, KeyError), live.failure

@@ -1,6 +1,7 @@
 """`lab gui`: the live web GUI (viser), where a person composes the skills by hand and watches.
 
     lab gui [--host 127.0.0.1] [--port 8080] [--skills shipped|oracle|DIR] [--record FILE.rrd]
+            [--files recordings]
 
 The page (`lab.gui`) shows: the skills composed; a weight slider per skill (normalised to the
 simplex, two skills read as one w, the first skill's) and tau; the preference (object values and
@@ -10,15 +11,23 @@ the composed agent playing live, greedy on Eq. 9, with the frame, the value maps
 and bandit mode: Algorithm 1 (`lab.loop.runs.Runs`) started from the page, its w_t, R_t, running
 mean and HOO tree growing live, recorded with `--record` (`lab.record.writer.RunRecording`).
 Ctrl-C stops the server, the run and its recording cleanly.
+
+Only the browser that opened the printed URL may use the page: it carries a secret token, and
+the server refuses connections from other origins or hosts (`lab.gui.guard`). The page reads
+and writes bandit states only inside the `--files` directory. `--record FILE` is claimed at
+start-up (refused if it exists, unless `--force`, or if it cannot be written, or if another
+process writes it) and held while the GUI runs; later runs never overwrite a file.
 """
 
 from __future__ import annotations
 
-import ipaddress
+import contextlib
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from lab.commands.outputs import check_new, writing
 from lab.commands.settings import THREADS, check_port
 from lab.env.collect import check_max_steps
 
@@ -28,13 +37,19 @@ class GuiSettings:
     """Settings of `lab gui`."""
 
     host: str = "127.0.0.1"
-    """address to serve on: loopback by default; any other address warns (the page has no login)"""
+    """address to serve on: loopback by default; any other address warns (plain HTTP: the page's
+    token can be read on the way)"""
     port: int = 8080
     """port to serve on (if it is taken, viser takes the next free one; the printed URL is right)"""
     skills: str = "shipped"
     """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
     record: str = ""
-    """write each bandit run started in the page to this .rrd (the second to FILE-2.rrd, ...)"""
+    """write each bandit run started in the page to this new .rrd (later ones to the next free
+    FILE-2.rrd, FILE-3.rrd, ...)"""
+    force: bool = False
+    """let the first run overwrite an existing --record file"""
+    files: str = "recordings"
+    """the directory in which the page loads and saves bandit states (paths relative to it)"""
     truth_layouts: int = 1000
     """fixed random layouts behind the oracle's mu(w) and w*"""
     max_steps: int = 1000
@@ -50,6 +65,8 @@ class GuiSettings:
         check_port("--port", self.port)
         if self.record and Path(self.record).suffix != ".rrd":
             raise ValueError(f"--record must name an .rrd file, got {self.record!r}")
+        if not self.files or (Path(self.files).exists() and not Path(self.files).is_dir()):
+            raise ValueError(f"--files must name a directory, got {self.files!r}")
         if self.truth_layouts < 1:
             raise ValueError(f"--truth-layouts must be >= 1, got {self.truth_layouts}")
         if self.seed < 0:
@@ -57,24 +74,34 @@ class GuiSettings:
         check_max_steps(self.max_steps)
 
 
-def is_loopback(host: str) -> bool:
-    """Whether `host` names this machine only (127.0.0.0/8, ::1, localhost)."""
-    if host == "localhost":
-        return True
+def claim_record(held: contextlib.ExitStack, record: Path, force: bool) -> None:
+    """Hold `record`'s lock in `held`; ValueError (one line) if another process writes it, it
+    exists (unless `force`), or it cannot be written."""
     try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+        held.enter_context(writing(record))
+        check_new(record, force, "--record")
+        existed = record.exists()
+        with open(record, "ab"):  # creates it, or opens it without changing it
+            pass
+        if not existed:
+            record.unlink()
+    except OSError as error:
+        why = error.strerror or str(error)
+        raise ValueError(f"--record {record} cannot be written: {why}") from None
 
 
 def main(settings: GuiSettings) -> None:
     """Serve the live web GUI: compose the skills by hand, watch the agent, run bandits."""
-    # Imported here, not above: `lab gui --help` needs neither torch nor viser (seconds to load).
-    import skills
-    from lab.gui.server import LiveGui
-    from lab.gui.session import Session
+    with contextlib.ExitStack() as held:
+        if settings.record:  # refused at once, before seconds of loading
+            claim_record(held, Path(settings.record), settings.force)
+        # Imported here, not above: `lab gui --help` needs neither torch nor viser (seconds).
+        import skills
+        from lab.gui.guard import is_loopback
+        from lab.gui.server import LiveGui
+        from lab.gui.session import Session
 
-    with skills.use_threads(settings.threads):
+        held.enter_context(skills.use_threads(settings.threads))
         print(f"loading skills {settings.skills!r} and the oracle's truth ...", flush=True)
         try:
             session = Session(
@@ -83,6 +110,8 @@ def main(settings: GuiSettings) -> None:
                 settings.max_steps,
                 settings.seed,
                 settings.record,
+                settings.files,
+                settings.force,
             )
         except KeyboardInterrupt:
             print("lab gui stopped.", flush=True)
@@ -90,10 +119,11 @@ def main(settings: GuiSettings) -> None:
         live = LiveGui(session, settings.host, settings.port)
         if not is_loopback(settings.host):
             print(
-                f"warning: serving on {settings.host}, not loopback: anyone who can reach this "
-                "machine can use the page (it has no login)",
+                f"warning: serving on {settings.host}, not loopback: the page is plain HTTP, so "
+                "anyone who can watch the traffic can read its token and use it",
                 flush=True,
             )
+        print(f"bandit states: loaded and saved inside {settings.files}{os.sep}", flush=True)
         print(f"lab gui: {live.url}  (Ctrl-C stops it)", flush=True)
         try:
             while live.alive:
@@ -104,4 +134,6 @@ def main(settings: GuiSettings) -> None:
             live.close()
         if session.runs_started and session.record:
             print(f"recording: {session.record} (later runs beside it: -2, -3, ...)", flush=True)
+        if live.failure is not None:
+            raise RuntimeError(f"lab gui failed: {live.failure!r}") from live.failure
         print("lab gui stopped.", flush=True)

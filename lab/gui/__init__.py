@@ -15,6 +15,8 @@ Its files, each importing only those below it:
     state.py              SessionState: the state the panels share, declared in one place
     background_run.py     BackgroundRun: a run of Algorithm 1 in its own thread; RunView
     mailbox.py            Mailbox: the newest request under each key, from viser's threads
+    guard.py              Guard: the page's token, Origin and Host checked on every connection,
+                          hooked into viser's websockets server (`guarded_viser_server`)
 
 The command itself, its settings and what it prints, is `lab.commands.gui`.
 """

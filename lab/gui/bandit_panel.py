@@ -3,6 +3,8 @@ page, in a `BackgroundRun`; a contextual run also answers the Context panel."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 import bandits
@@ -28,17 +30,34 @@ class BanditPanel(SessionState):
             raise ValueError(f"seed must be >= 0 and iterations >= 1, got {seed} and {iterations}")
         spec = RunSpec(bandit, parse_params(bandit, params), int(seed), preset_for(bandit))
         bandits.make(spec.bandit, seed=spec.seed, **spec.params)  # refuses bad values now
-        self.runs_started += 1
-        record = self.record
-        if record and self.runs_started > 1:
-            record = record.with_name(f"{record.stem}-{self.runs_started}{record.suffix}")
+        record = self.next_record()
         source = load_source(self.skills_spec)  # its own: the run's thread uses it
-        self.run = BackgroundRun(spec, source, self.truth, int(iterations), self.max_steps, record)
+        try:
+            run = BackgroundRun(spec, source, self.truth, int(iterations), self.max_steps, record)
+        except (RuntimeError, OSError) as error:  # Rerun: RuntimeError for a file it cannot make
+            if record is None:
+                raise
+            raise ValueError(f"cannot record to {record}: {error}") from None
+        self.run, self.runs_started = run, self.runs_started + 1
         if bandit in bandits.CONTEXTUAL:
             self.context_bandit, self.pref_seed = "run", spec.seed
             self.changed.add("context_controls")
             self._context_changed()
         self.changed.add("bandit")
+
+    def next_record(self) -> Path | None:
+        """Where the next run is recorded: `record` for the first (if it is new, or
+        `overwrite_record` says so), else the first of FILE-2.rrd, FILE-3.rrd, ... that does
+        not exist; None without `record`. No existing file is replaced otherwise."""
+        record = self.record
+        if record is None:
+            return None
+        if self.runs_started == 0 and (self.overwrite_record or not record.exists()):
+            return record
+        number = 2
+        while (later := record.with_name(f"{record.stem}-{number}{record.suffix}")).exists():
+            number += 1
+        return later
 
     def pause_run(self, paused: bool) -> None:
         run = self._going_run()

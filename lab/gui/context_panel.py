@@ -1,10 +1,14 @@
 """The Context panel's part of the session: a context x (drawn, a preset, or its leading
 coordinates typed in), the hidden function's seed, and a contextual bandit's weight for x
-(from the run in Bandit mode or a saved state) beside the oracle's w*(x)."""
+(from the run in Bandit mode or a saved state) beside the oracle's w*(x).
+
+The page reads and writes bandit states only inside the session's `files` directory (`lab gui
+--files`), by paths relative to it (`inside`), and replaces an existing file only when asked."""
 
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -38,14 +42,44 @@ def parse_numbers(text: str, what: str, count: range, low: float, high: float) -
     return numbers
 
 
+def inside(folder: Path, text: str) -> Path:
+    """The file that `text`, a path relative to `folder`, names there (resolved); ValueError,
+    naming `folder`, if it is empty, absolute, or leads outside by `..` or a symlink."""
+    where = f"{folder}/ (lab gui --files)"
+    if not text.strip():
+        raise ValueError(f"name a file inside {where}, by a path relative to it")
+    if Path(text).is_absolute():
+        raise ValueError(
+            f"{text!r} is an absolute path: the page reads and writes files only inside "
+            f"{where}, by paths relative to it"
+        )
+    root = folder.resolve()
+    path = (root / text).resolve()
+    if path == root or not path.is_relative_to(root):
+        raise ValueError(
+            f"{text!r} leads outside {where}: the page reads and writes files only inside it"
+        )
+    return path
+
+
 def checkpointed_bandit(checkpoint: dict[str, Any], file: str, name: str) -> dict[str, Any]:
     """The bandit state of run `name` (or of the first contextual run) in a sweep's checkpoint."""
-    runs = {run["name"]: run["bandit"] for run in checkpoint["runs"]}
+    listed = checkpoint["runs"]
+    if not isinstance(listed, list) or not all(
+        isinstance(run, dict) and isinstance(run.get("name"), str) and "bandit" in run
+        for run in listed
+    ):
+        raise ValueError(f"{file} is not a sweep checkpoint: its runs are not runs with a bandit")
+    runs = {run["name"]: run["bandit"] for run in listed}
     if name:
         if name not in runs:
             raise ValueError(f"{file} has no run {name!r}; it has {', '.join(runs)}")
         return runs[name]
-    contextual = [state for state in runs.values() if state.get("name") in bandits.CONTEXTUAL]
+    contextual = [
+        state
+        for state in runs.values()
+        if isinstance(state, dict) and state.get("name") in bandits.CONTEXTUAL
+    ]
     if not contextual:
         raise ValueError(f"{file} holds no contextual run ({', '.join(bandits.CONTEXTUAL)})")
     return contextual[0]
@@ -87,17 +121,21 @@ class ContextPanel(SessionState):
         return self.truth.best(preference.values(self.context), preference.step_cost)
 
     def load_state(self, path: str) -> None:
-        """A contextual bandit from its `state_dict()` saved as JSON, or from a run's checkpoint.
+        """A contextual bandit from its `state_dict()` saved as JSON, or from a run's checkpoint,
+        in `files` (`path` is relative to it).
 
         A checkpoint of `lab sweep` (`checkpoints/<group>.json`) holds many runs: `PATH#RUN`
         picks the run named RUN, and `PATH` alone its first contextual run.
         """
         file, _, name = path.partition("#")
+        found = inside(self.files, file)
+        if not found.is_file():
+            raise ValueError(f"no file {file!r} in {self.files}/ (paths are relative to it)")
         try:
-            state = json.loads(Path(file).read_text())
-        except json.JSONDecodeError as error:
+            state = json.loads(found.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
             raise ValueError(f"{file} is not JSON: {error}") from None
-        if "runs" in state:
+        if isinstance(state, dict) and "runs" in state:
             state = checkpointed_bandit(state, file, name)
         elif name:
             raise ValueError(f"{file} holds one bandit, not runs: drop #{name}")
@@ -112,15 +150,27 @@ class ContextPanel(SessionState):
         self.changed.add("context_controls")
         self._context_changed()
 
-    def save_state(self, path: str) -> str:
-        """The last bandit run's `state_dict()` as JSON (load it back in the context panel)."""
+    def save_state(self, path: str, overwrite: bool = False) -> str:
+        """The last bandit run's `state_dict()` as JSON, at `path` in `files` (load it back in
+        the context panel); an existing file is replaced only if `overwrite` says so."""
         if self.run is None:
             raise ValueError("no bandit run to save: start one in Bandit mode")
+        target = inside(self.files, path)
+        shown = self.files / target.relative_to(self.files.resolve())
+        if target.exists() and not overwrite:
+            raise ValueError(f"{shown} exists: tick overwrite to replace it, or name another file")
         with self.run.lock:
             state = self.run.bandit.state_dict()
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(state))
-        return f"saved {self.run.spec.bandit}'s state (t = {state['t']}) to {path}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(state)
+        if overwrite:  # whole or not at all: written beside it, then renamed over it
+            partial = target.with_name(f".{target.name}.{os.getpid()}.partial")
+            partial.write_text(text)
+            os.replace(partial, target)
+        else:
+            with open(target, "x") as new:  # refused if it appeared meanwhile
+                new.write(text)
+        return f"saved {self.run.spec.bandit}'s state (t = {state['t']}) to {shown}"
 
     def apply_bandit_weight(self) -> None:
         """The contextual bandit's weight for x, onto the manual weights."""

@@ -31,6 +31,7 @@ import bandits
 from lab.env.game import ACTION_NAMES, OBJECTS
 from lab.gui.background_run import RunView
 from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
+from lab.gui.guard import Guard, guarded_viser_server
 from lab.gui.mailbox import Mailbox
 from lab.gui.pictures import Board, arms_picture, maps_picture, tree_picture
 from lab.gui.preferences_panel import PREFERENCE_PRESETS
@@ -61,15 +62,20 @@ def default_params(bandit: str) -> str:
 
 
 class Page:
-    """The viser server and its page; `show` pushes what the session changed."""
+    """The viser server and its page; `show` pushes what the session changed.
+
+    Only the browser that opened `url` (it holds the page's secret token) may use the page:
+    `lab.gui.guard` refuses every other connection.
+    """
 
     def __init__(self, session: Session, host: str, port: int) -> None:
         self.mailbox = Mailbox()
-        self.server = viser.ViserServer(
-            host=host, port=port, label="composition lab", verbose=False
+        self.guard = Guard(host)
+        self.server = guarded_viser_server(
+            self.guard, host=host, port=port, label="composition lab", verbose=False
         )
-        shown_host = f"[{host}]" if ":" in host else host
-        self.url = f"http://{shown_host}:{self.server.get_port()}"
+        self.url = self.guard.url(host, self.server.get_port())
+        """the page's address with its token, as `lab gui` prints it"""
         self.names = session.source.names
         gui = self.server.gui
         gui.configure_theme(show_share_button=False)
@@ -176,10 +182,25 @@ class Page:
             self._button(f"Set x[0:{LEADING}]", "leading", lambda: self.leading_input.value)
             self.context_md = gui.add_markdown("")
             self._button("Apply the bandit's weight", "apply_bandit_weight")
-            self.state_path_input = gui.add_text("bandit state", "recordings/gui-bandit.json")
+            self.state_path_input = gui.add_text(
+                "bandit state", "gui-bandit.json", hint=f"a file inside {session.files}/"
+            )
             self._button("Load state", "load_state", lambda: self.state_path_input.value)
-            self._button("Save state", "save_state", lambda: self.state_path_input.value)
+            self._button("Save state", "save_state", self._save_request)
+            self.overwrite_checkbox = gui.add_checkbox(
+                "overwrite", False, hint="let Save state replace an existing file, once"
+            )
             self._message("context")
+
+    def _save_request(self) -> dict[str, Any]:
+        """Save state's request: the path, and whether it may replace a file (asked once:
+        the box clears itself)."""
+        request = {
+            "path": self.state_path_input.value,
+            "overwrite": self.overwrite_checkbox.value,
+        }
+        self.overwrite_checkbox.value = False
+        return request
 
     def _watch_controls(self, session: Session) -> None:
         gui = self.server.gui
@@ -233,7 +254,9 @@ class Page:
             "seed": lambda: self.run_seed_input.value,
             "iterations": lambda: self.iterations_input.value,
         }
-        self._button("Start", "start_run", lambda: {k: get() for k, get in start.items()})
+        self.start_button = self._button(
+            "Start", "start_run", lambda: {k: get() for k, get in start.items()}
+        )
         self._button("Pause run", "pause_run", lambda: True)
         self._button("Resume run", "pause_run", lambda: False)
         self._button("Stop run", "stop_run")

@@ -44,9 +44,13 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         max_steps: int = 1000,
         seed: int = 0,
         record: str | Path = "",
+        files: str | Path = "recordings",
+        overwrite_record: bool = False,
     ) -> None:
         self.truth_layouts, self.max_steps = truth_layouts, check_max_steps(max_steps)
         self.record = Path(record) if record else None
+        self.overwrite_record = overwrite_record
+        self.files = Path(files)
         self.rng = np.random.default_rng(seed)
         self.changed, self.messages = set(), {}
         # Skills
@@ -104,7 +108,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
             "leading": ("context", self.set_leading),
             "apply_bandit_weight": ("context", lambda _: self.apply_bandit_weight()),
             "load_state": ("context", self.load_state),
-            "save_state": ("context", self.save_state),
+            "save_state": ("context", lambda request: self.save_state(**request)),
             "layout": ("watch", self.set_layout),
             "new_layout": ("watch", lambda _: self.new_layout()),
             "restart": ("watch", lambda _: self.restart()),

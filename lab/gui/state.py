@@ -46,7 +46,12 @@ class SessionState:
     truth_layouts: int
     max_steps: int
     record: Path | None
-    """where a bandit run is recorded (the second beside it, FILE-2.rrd, ...), or nowhere"""
+    """where a bandit run is recorded (later ones beside it, at the next free FILE-2.rrd,
+    FILE-3.rrd, ...), or nowhere"""
+    overwrite_record: bool
+    """whether the first run may replace an existing `record` (`lab gui --force`)"""
+    files: Path
+    """the one directory whose files the page reads and writes (bandit states; `--files`)"""
 
     # Skills (skills_panel.py)
     skills_spec: str
