@@ -20,14 +20,22 @@ Array = TypeVar("Array")
 
 
 def check_weights(w: object, n_skills: int) -> np.ndarray:
-    """Weights validated and normalised to sum 1 over skills: float64 [n_skills, *batch]."""
-    weights = np.asarray(w, dtype=np.float64)
+    """Weights validated and normalised to sum 1 over skills: float64 [n_skills, *batch].
+
+    Each weight vector is divided by its largest weight before its sum, so that weights as
+    large as a float holds (1e308 each) do not overflow the sum.
+    """
+    try:
+        weights = np.asarray(w, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"weights must be numbers, one per skill, got {w!r}") from None
     if weights.ndim == 0 or len(weights) != n_skills:
         raise ValueError(f"weights must be {n_skills} numbers, one per skill, got {w!r}")
     if not np.isfinite(weights).all() or (weights < 0).any() or not (weights > 0).any(axis=0).all():
         shown = weights.tolist() if weights.ndim == 1 else "a batch with such a vector"
         raise ValueError(f"weights must be finite, >= 0 and not all 0, got {shown}")
-    return weights / weights.sum(axis=0)
+    scaled = weights / weights.max(axis=0)
+    return scaled / scaled.sum(axis=0)
 
 
 def compose(qs: Array, w: object, tau: float) -> Array:

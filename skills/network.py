@@ -11,10 +11,24 @@ channels-last, which the convolution reads directly.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import torch
 from torch import nn
+
+MAX_SIZE = 4096
+"""The largest frame side, margin, cell, channel count, width or action count."""
+MAX_PARAMETERS = 10**8
+"""The most parameters an architecture may have (400 MB of float32)."""
+SHAPES = (
+    ("frame", 3, 1),
+    ("margin", 0, 0),
+    ("cell", 0, 1),
+    ("channels", 2, 1),
+    ("hidden", 0, 1),
+    ("actions", 0, 1),
+)
+"""Each field's name, how many numbers it holds (0: one, not a tuple) and its least value."""
 
 
 @dataclass(frozen=True)
@@ -35,15 +49,56 @@ class Architecture:
     actions: int = 5
     """number of actions, the output width"""
 
+    def __post_init__(self) -> None:
+        for name, count, low in SHAPES:
+            value = getattr(self, name)
+            numbers = value if count else (value,)
+            if (count and not (isinstance(value, tuple) and len(value) == count)) or not all(
+                isinstance(n, int) and not isinstance(n, bool) and low <= n <= MAX_SIZE
+                for n in numbers
+            ):
+                what = f"{count} whole numbers" if count else "a whole number"
+                raise ValueError(
+                    f"architecture {name} must be {what} in {low}..{MAX_SIZE}, got {value!r}"
+                )
+        rows, cols = self.grid
+        if rows < 1 or cols < 1:
+            raise ValueError(f"architecture {self} leaves no whole cell in a {self.frame} frame")
+        if self.parameters > MAX_PARAMETERS:
+            raise ValueError(
+                f"architecture {self} has {self.parameters} parameters, more than {MAX_PARAMETERS}"
+            )
+
     def to_dict(self) -> dict:
         return {"name": "CellQNetwork", **asdict(self)}
 
     @classmethod
-    def from_dict(cls, d: dict) -> Architecture:
+    def from_dict(cls, d: object) -> Architecture:
+        """The architecture `to_dict` wrote (lists for tuples); ValueError for anything else."""
+        if not isinstance(d, dict):
+            raise ValueError(f"an architecture must be an object, got {d!r}")
         d = dict(d)
         if d.pop("name", None) != "CellQNetwork":
             raise ValueError(f"unknown architecture {d!r}; this version knows CellQNetwork")
+        known = [f.name for f in fields(cls)]
+        unknown, missing = sorted(set(d) - set(known)), [k for k in known if k not in d]
+        if unknown or missing:
+            said = [f"unknown keys {', '.join(unknown)}"] if unknown else []
+            said += [f"no {', '.join(missing)}"] if missing else []
+            raise ValueError(
+                f"architecture has {' and '.join(said)}: CellQNetwork takes {', '.join(known)}"
+            )
         return cls(**{key: tuple(v) if isinstance(v, list) else v for key, v in d.items()})
+
+    @property
+    def parameters(self) -> int:
+        """The number of parameters of the network."""
+        rows, cols = self.grid
+        first, second = self.channels
+        cells = (self.frame[2] * self.cell**2 + 1) * first
+        board = (first * 9 + 1) * second
+        linear = (second * rows * cols + 1) * self.hidden + (self.hidden + 1) * self.actions
+        return cells + board + linear
 
     @property
     def grid(self) -> tuple[int, int]:
@@ -58,8 +113,6 @@ class CellQNetwork(nn.Module):
         super().__init__()
         self.architecture = a = architecture
         rows, cols = a.grid
-        if rows < 1 or cols < 1:
-            raise ValueError(f"architecture {a} leaves no whole cell in a {a.frame} frame")
         self.cells = nn.Conv2d(a.frame[2], a.channels[0], kernel_size=a.cell, stride=a.cell)
         self.board = nn.Sequential(
             nn.ReLU(),

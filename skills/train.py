@@ -17,10 +17,11 @@ same weights on the same machine.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import gymnasium as gym
@@ -39,8 +40,70 @@ LOG_EVERY = 5_000
 
 
 @dataclass(frozen=True)
+class Limit:
+    """The values a setting may take: a whole number, or any finite number, in low..high."""
+
+    low: float
+    high: float
+    whole: bool = True
+    above_low: bool = False
+    """whether `low` itself is left out"""
+
+    def allows(self, value: object) -> bool:
+        kind = numbers.Integral if self.whole else numbers.Real
+        if not isinstance(value, kind) or isinstance(value, bool):
+            return False
+        if not (self.whole or math.isfinite(value)):
+            return False
+        return (value > self.low if self.above_low else value >= self.low) and value <= self.high
+
+    def __str__(self) -> str:
+        if self.whole:
+            return f"a whole number in {self.low}..{self.high}"
+        if self.above_low:
+            return f"a number > {self.low:g} and <= {self.high:g}"
+        return f"a number in {self.low:g}..{self.high:g}"
+
+
+LIMITS = {
+    "steps": Limit(1, 10**10),
+    "seed": Limit(0, 2**63 - 1),
+    "envs": Limit(1, 4096),
+    "tau": Limit(1e-6, 1e6, whole=False),
+    "gamma": Limit(0.0, 1.0, whole=False, above_low=True),
+    "learning_rate": Limit(0.0, 1.0, whole=False, above_low=True),
+    "batch_size": Limit(1, 65536),
+    "buffer_size": Limit(1, 10**8),
+    "learning_starts": Limit(0, 10**10),
+    "updates_per_step": Limit(1e-6, 1000.0, whole=False),
+    "target_update": Limit(1, 10**9),
+    "epsilon_start": Limit(0.0, 1.0, whole=False),
+    "epsilon_end": Limit(0.0, 1.0, whole=False),
+    "epsilon_fraction": Limit(0.0, 1.0, whole=False),
+    "max_grad_norm": Limit(0.0, 1e9, whole=False, above_low=True),
+    "threads": Limit(1, 256),
+}
+"""What each `TrainSettings` field may be. The bounds lie far beyond any real use and inside
+what float32 training takes: tau within 1e-6..1e6 keeps Q / tau and tau * log(...) finite and
+accurate in float32 for every return of the game."""
+
+
+def check_setting(name: str, value: object, label: str = "") -> None:
+    """ValueError, naming `label` (default: `name`), unless `value` is allowed for the
+    `TrainSettings` field `name`."""
+    limit = LIMITS[name]
+    if not limit.allows(value):
+        shown = value if isinstance(value, int | float) else repr(value)
+        raise ValueError(f"{label or name} must be {limit}, got {shown}")
+
+
+@dataclass(frozen=True)
 class TrainSettings:
-    """Hyperparameters of soft DQN; all are stored with the trained skill."""
+    """Hyperparameters of soft DQN; all are stored with the trained skill.
+
+    Every field is checked on construction (`LIMITS`), and so is that training makes at least
+    one update; anything else raises ValueError naming the value and what is allowed.
+    """
 
     steps: int = 400_000
     """environment steps in all (summed over the batched envs)"""
@@ -76,17 +139,32 @@ class TrainSettings:
     """torch threads; 1 stays fast when another process is busy"""
 
     def __post_init__(self) -> None:
-        positive = ("steps", "envs", "batch_size", "buffer_size", "target_update", "threads")
-        for name in positive:
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not self.tau > 0:
-            raise ValueError(f"tau must be > 0, got {self.tau}")
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
-        for name in ("epsilon_start", "epsilon_end", "epsilon_fraction"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        for field in fields(self):
+            value = getattr(self, field.name)
+            check_setting(field.name, value)
+            plain = int(value) if LIMITS[field.name].whole else float(value)
+            object.__setattr__(self, field.name, plain)  # numpy numbers as Python's, for JSON
+        learning = self.batched_steps - max(1, -(-self.learning_starts // self.envs)) + 1
+        if learning < 1:
+            raise ValueError(
+                f"steps ({self.steps}) end before learning_starts ({self.learning_starts}), the "
+                "environment steps taken before the first update: training would make no update"
+            )
+        credit, waited = 0.0, 0
+        while credit < 1 and waited < learning:  # as the training loop counts, float for float
+            credit += self.updates_per_step
+            waited += 1
+        if credit < 1:
+            raise ValueError(
+                f"updates_per_step ({self.updates_per_step}) makes no update in the {learning} "
+                f"batched steps after learning_starts ({self.learning_starts}): training would "
+                "make no update"
+            )
+
+    @property
+    def batched_steps(self) -> int:
+        """Steps of the batched env in all: `steps` / `envs`, rounded up."""
+        return -(-self.steps // self.envs)
 
     def epsilon(self, step: int) -> float:
         decay = max(self.epsilon_fraction * self.steps, 1.0)
@@ -107,7 +185,7 @@ def train(
     progress: bool = True,
     log: Callable[[int, dict[str, float]], None] | None = None,
 ) -> Skill:
-    """Learn a skill on the vector env `make_env(settings.envs)`; returns it, untrained on none.
+    """Learn a skill on the vector env `make_env(settings.envs)` and return it.
 
     `metadata` (e.g. the task) is stored with the skill beside the settings and training record.
     `log(env_step, scalars)` is called with the training curves when given.
@@ -163,7 +241,9 @@ class Experience:
 def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
-    experience = Experience(make_env(settings.envs), settings.buffer_size, settings.seed)
+    # The memory never holds more than training stores, so it need never be larger.
+    capacity = min(settings.buffer_size, settings.batched_steps * settings.envs)
+    experience = Experience(make_env(settings.envs), capacity, settings.seed)
     online = CellQNetwork(architecture)
     target = CellQNetwork(architecture)
     target.load_state_dict(online.state_dict())

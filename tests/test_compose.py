@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from skills import compose
+from skills import check_weights, compose
 
 RNG = np.random.default_rng(0)
 QS = RNG.normal(size=(3, 4, 5))
@@ -59,8 +59,31 @@ def test_weights_are_normalised_to_sum_one():
 
 
 @pytest.mark.parametrize(
+    "weights",
+    [[1e308, 1e308, 1e308], [1.7e308, 0.0, 1.7e308], [5e-324, 5e-324, 0.0], [1e-300, 2e-300, 0.0]],
+)
+def test_any_finite_weights_are_normalised_without_overflow(weights):
+    expected = np.array(weights) / max(weights)
+    expected = expected / expected.sum()
+    np.testing.assert_allclose(check_weights(weights, 3), expected, rtol=1e-15)
+    for values in (QS, torch.from_numpy(QS)):
+        result = np.asarray(compose(values, weights, 0.4))
+        np.testing.assert_allclose(result, compose(QS, expected, 0.4), rtol=1e-14)
+
+
+def test_huge_per_sample_weights_are_normalised_without_overflow():
+    per_sample = np.array([[1e308, 1.0, 0.0, 3.0], [1e308, 3.0, 1e308, 1.0], [0.0] * 4])
+    normalised = np.array([[0.5, 0.25, 0.0, 0.75], [0.5, 0.75, 1.0, 0.25], [0.0] * 4])
+    np.testing.assert_allclose(check_weights(per_sample, 3), normalised, rtol=1e-15)
+    together = compose(QS, per_sample, 0.6)
+    assert np.isfinite(together).all()
+    np.testing.assert_allclose(together, compose(QS, normalised, 0.6), rtol=1e-14)
+
+
+@pytest.mark.parametrize(
     ("weights", "message"),
     [
+        (["a", 1, 2], "weights must be numbers, one per skill"),
         ([0.5, -0.1, 0.6], r"-0.1"),
         ([0.5, np.nan, 0.5], "nan"),
         ([0.5, np.inf, 0.5], "inf"),

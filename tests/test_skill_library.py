@@ -1,10 +1,14 @@
 """The skill library on disk: safetensors + JSON, checked on load; the Q-network's contract."""
 
+import hashlib
 import json
+import os
+import signal
 
 import numpy as np
 import pytest
 import torch
+from safetensors.torch import save as save_tensors
 
 import skills
 from lab.env.game import draw_layouts, random_layouts
@@ -13,9 +17,11 @@ from skills.network import Architecture, CellQNetwork
 FRAMES = draw_layouts(random_layouts(np.random.default_rng(0), 6))
 
 
-def make_skill(task: str = "purple_circle", tau: float = 0.05, seed: int = 0) -> skills.Skill:
+def make_skill(
+    task: str = "purple_circle", tau: float = 0.05, seed: int = 0, gamma: float = 1.0
+) -> skills.Skill:
     torch.manual_seed(seed)
-    return skills.Skill(CellQNetwork(), {"task": task, "tau": tau, "gamma": 1.0})
+    return skills.Skill(CellQNetwork(), {"task": task, "tau": tau, "gamma": gamma})
 
 
 def test_save_and_load_give_the_same_q_values(tmp_path):
@@ -51,7 +57,7 @@ def test_a_missing_skill_names_the_shipped_ones(tmp_path):
 
 
 def test_corrupt_truncated_or_mismatched_files_are_refused(tmp_path):
-    path = skills.save(make_skill(), tmp_path / "s")
+    path = skills.save(make_skill(), tmp_path / "purple_circle")
     good = path.read_bytes()
     flipped = bytearray(good)
     flipped[-10] ^= 0xFF
@@ -59,9 +65,9 @@ def test_corrupt_truncated_or_mismatched_files_are_refused(tmp_path):
     with pytest.raises(ValueError, match="do not match their metadata"):
         skills.load(path)
     path.write_bytes(good[: len(good) // 2])
-    meta = tmp_path / "s.json"
+    meta = tmp_path / "purple_circle.json"
     record = json.loads(meta.read_text())
-    meta.write_text(json.dumps({**record, "weights_sha256": skills.library._sha256(path)}))
+    meta.write_text(json.dumps({**record, "weights_sha256": sha256(path.read_bytes())}))
     with pytest.raises(ValueError, match="do not load"):
         skills.load(path)
     path.write_bytes(good)
@@ -77,10 +83,210 @@ def test_corrupt_truncated_or_mismatched_files_are_refused(tmp_path):
         skills.load(path)
 
 
-def test_skills_of_different_tau_cannot_be_composed():
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def replace(key, value):
+    return lambda record: {**record, key: value}
+
+
+def in_architecture(key, value):
+    return lambda record: {**record, "architecture": {**record["architecture"], key: value}}
+
+
+def without(key, inside=None):
+    def change(record):
+        changed = json.loads(json.dumps(record))
+        del (changed[inside] if inside else changed)[key]
+        return changed
+
+    return change
+
+
+MALFORMED = [
+    pytest.param("5", "must be a JSON object, got a number", id="a-number"),
+    pytest.param("[1, 2]", "must be a JSON object, got an array", id="an-array"),
+    pytest.param("null", "must be a JSON object, got null", id="null"),
+    pytest.param('"skill"', "must be a JSON object, got a string", id="a-string"),
+    pytest.param(b"\xff\xfe\x00\xd8", "not valid JSON", id="not-text"),
+    pytest.param("[" * 100_000, "not valid JSON", id="nested-too-deep"),
+    *[
+        pytest.param(without(key), f"lacks {key}", id=f"no-{key}")
+        for key in skills.library.REQUIRED
+    ],
+    pytest.param(replace("tau", "0.05"), "tau must be a number, got a string", id="tau-text"),
+    pytest.param(replace("tau", True), "tau must be a number, got true", id="tau-bool"),
+    pytest.param(replace("tau", float("nan")), "tau must be finite and > 0, got nan", id="tau-nan"),
+    pytest.param(replace("tau", -0.05), "tau must be finite and > 0, got -0.05", id="tau-neg"),
+    pytest.param(replace("gamma", 1.5), r"gamma must be in \(0, 1\], got 1.5", id="gamma-big"),
+    pytest.param(replace("gamma", None), "gamma must be a number, got null", id="gamma-null"),
+    pytest.param(replace("task", 5), "task must be a string, got a number", id="task-number"),
+    pytest.param(replace("task", ""), "task must not be empty", id="task-empty"),
+    pytest.param(replace("architecture", 5), "architecture must be an object", id="arch-number"),
+    pytest.param(
+        in_architecture("dropout", 0.1), "unknown keys dropout: CellQNetwork takes", id="arch-extra"
+    ),
+    pytest.param(without("hidden", "architecture"), "architecture has no hidden", id="arch-lacks"),
+    pytest.param(
+        in_architecture("name", "NatureCNN"), "unknown architecture", id="arch-other-network"
+    ),
+    pytest.param(
+        in_architecture("hidden", "128"),
+        "architecture hidden must be a whole number in 1..4096, got '128'",
+        id="arch-text",
+    ),
+    pytest.param(in_architecture("hidden", 1.5), "hidden must be a whole number", id="arch-float"),
+    pytest.param(in_architecture("margin", -1), "margin must be a whole number", id="arch-neg"),
+    pytest.param(in_architecture("channels", [16]), "channels must be 2 whole", id="arch-tuple"),
+    pytest.param(in_architecture("frame", 84), "frame must be 3 whole numbers", id="arch-frame"),
+    pytest.param(in_architecture("cell", 100), "leaves no whole cell", id="arch-no-cell"),
+    pytest.param(
+        in_architecture("channels", [4096, 4096]), "parameters, more than", id="arch-huge"
+    ),
+    pytest.param(replace("observation", 5), "observation must be an object", id="obs-number"),
+    pytest.param(
+        replace("observation", {"shape": [64, 64, 3], "dtype": "uint8"}),
+        "does not match its architecture",
+        id="obs-other",
+    ),
+    pytest.param(replace("weights_sha256", 5), "weights_sha256 must be a string", id="sha-number"),
+    pytest.param(replace("weights_sha256", "abc"), "64 hexadecimal digits", id="sha-short"),
+    pytest.param(replace("training", 5), "training must be an object, got a number", id="training"),
+    pytest.param(replace("command", ["lab"]), "command must be a string", id="command"),
+    pytest.param(
+        in_architecture("hidden", 64),
+        r"do not load: .*size mismatch for board.4.weight",
+        id="shapes",
+    ),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), MALFORMED)
+def test_malformed_metadata_is_refused_naming_the_file(tmp_path, change, message):
+    skills.save(make_skill(), tmp_path / "purple_circle")
+    meta = tmp_path / "purple_circle.json"
+    if callable(change):
+        change = json.dumps(change(json.loads(meta.read_text())))
+    meta.write_bytes(change if isinstance(change, bytes) else change.encode())
+    with pytest.raises(ValueError, match=message) as refused:
+        skills.load(tmp_path / "purple_circle")
+    said = str(refused.value)
+    assert (str(meta) in said or str(meta.with_suffix(".safetensors")) in said) and "\n" not in said
+
+
+def garbage_weights():
+    good = save_tensors({k: v.contiguous() for k, v in make_skill().network.state_dict().items()})
+    state = make_skill().network.state_dict()
+    as_float64 = {k: v.double().contiguous() for k, v in state.items()}
+    with_nan = {k: v.clone().contiguous() for k, v in state.items()}
+    with_nan["cells.bias"][0] = float("nan")
+    return [
+        pytest.param(b"", "header too small", id="empty"),
+        pytest.param(b"garbage", "header too small", id="garbage"),
+        pytest.param(b"\xff" * 64, "header too large", id="bad-header"),
+        pytest.param(good[:8], "do not load", id="only-the-length"),
+        pytest.param(good[: len(good) // 2], "do not load", id="truncated"),
+        pytest.param(save_tensors({"x": torch.zeros(3)}), "Missing key", id="other-tensors"),
+        pytest.param(save_tensors(as_float64), "not finite float32", id="float64"),
+        pytest.param(save_tensors(with_nan), "cells.bias not finite float32", id="nan"),
+    ]
+
+
+@pytest.mark.parametrize(("data", "message"), garbage_weights())
+def test_garbage_or_truncated_weights_are_refused_naming_the_file(tmp_path, data, message):
+    path = skills.save(make_skill(), tmp_path / "purple_circle")
+    path.write_bytes(data)
+    with pytest.raises(ValueError, match="do not match their metadata") as refused:
+        skills.load(path)
+    assert str(path) in str(refused.value)
+    meta = tmp_path / "purple_circle.json"  # metadata that vouches for the garbage
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "weights_sha256": sha256(data)}))
+    with pytest.raises(ValueError, match=message) as refused:
+        skills.load(path)
+    assert f"skill weights {path} do not load" in str(refused.value)
+
+
+def test_a_directory_in_place_of_a_file_is_refused(tmp_path):
+    path = skills.save(make_skill(), tmp_path / "purple_circle")
+    path.unlink()
+    path.mkdir()
+    with pytest.raises(ValueError, match=f"skill weights {path} cannot be read"):
+        skills.load(path)
+    with pytest.raises(ValueError, match="it exists and is not a file"):
+        skills.save(make_skill(), path)
+
+
+def test_a_skill_filed_under_another_task_is_refused(tmp_path):
+    skills.save(make_skill(), tmp_path / "purple_circle")
+    for suffix in (".safetensors", ".json"):
+        (tmp_path / f"purple_circle{suffix}").rename(tmp_path / f"beige_square{suffix}")
+    message = r"named 'beige_square' but its metadata .* is of task 'purple_circle'"
+    with pytest.raises(ValueError, match=message):
+        skills.load(tmp_path / "beige_square")
+    with pytest.raises(ValueError, match="task 'purple_circle' is saved as purple_circle"):
+        skills.save(make_skill(), tmp_path / "beige_square")
+
+
+@pytest.mark.parametrize(
+    ("failing", "at"), [("fsync", 1), ("fsync", 2), ("replace", 1), ("replace", 2)]
+)
+def test_saving_over_a_skill_never_leaves_metadata_that_does_not_match(
+    tmp_path, monkeypatch, failing, at
+):
+    """Whatever step of `save` fails (a kill stops it at the same points), the metadata on
+    disk, if any, is that of the weights beside it, and no temporary is left."""
+    old, new = make_skill(seed=0), make_skill(seed=1)
+    skills.save(old, tmp_path / "purple_circle")
+    real, calls = getattr(os, failing), []
+
+    def fail_at(*args):
+        calls.append(args)
+        if len(calls) == at:
+            raise OSError("disk full")
+        return real(*args)
+
+    monkeypatch.setattr(os, failing, fail_at)
+    with pytest.raises(OSError, match="disk full"):
+        skills.save(new, tmp_path / "purple_circle")
+    monkeypatch.undo()
+    left = sorted(p.name for p in tmp_path.iterdir())
+    if failing == "fsync":  # a temporary was not written: the old skill stands
+        assert left == ["purple_circle.json", "purple_circle.safetensors"]
+        assert torch.equal(skills.load(tmp_path / "purple_circle").q(FRAMES), old.q(FRAMES))
+    else:  # weights without metadata: no skill, rather than a mismatched one
+        assert left == ["purple_circle.safetensors"]
+        with pytest.raises(FileNotFoundError, match="purple_circle.json does not exist"):
+            skills.load(tmp_path / "purple_circle")
+
+
+def test_ctrl_c_while_saving_waits_until_the_skill_is_whole(tmp_path, monkeypatch):
+    skills.save(make_skill(seed=0), tmp_path / "purple_circle")
+    new = make_skill(seed=1)
+    real_replace = os.replace
+
+    def interrupted_replace(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real_replace(*args)
+
+    monkeypatch.setattr(os, "replace", interrupted_replace)
+    with pytest.raises(KeyboardInterrupt):
+        skills.save(new, tmp_path / "purple_circle")
+    monkeypatch.undo()
+    assert torch.equal(skills.load(tmp_path / "purple_circle").q(FRAMES), new.q(FRAMES))
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "purple_circle.json",
+        "purple_circle.safetensors",
+    ]
+
+
+def test_skills_of_different_tau_or_gamma_cannot_be_composed():
     assert skills.check_compatible([make_skill(), make_skill("beige_square")]) == (0.05, 1.0)
     with pytest.raises(ValueError, match=r"purple_circle \(tau 0.05.*beige_square \(tau 0.1"):
         skills.check_compatible([make_skill(), make_skill("beige_square", tau=0.1)])
+    other = make_skill("beige_square", gamma=0.9)
+    with pytest.raises(ValueError, match=r"gamma 1.0\) and beige_square \(tau 0.05, gamma 0.9\)"):
+        skills.compose_skills([make_skill(), other], [0.5, 0.5], FRAMES)
 
 
 def test_the_network_zero_centres_its_input():
@@ -95,5 +301,15 @@ def test_the_network_zero_centres_its_input():
 def test_architectures_round_trip_and_unknown_ones_are_refused():
     a = Architecture(channels=(8, 16), hidden=64)
     assert Architecture.from_dict(json.loads(json.dumps(a.to_dict()))) == a
+    assert a.parameters == sum(p.numel() for p in CellQNetwork(a).parameters())
     with pytest.raises(ValueError, match="unknown architecture"):
         Architecture.from_dict({"name": "NatureCNN"})
+    with pytest.raises(ValueError, match="hidden must be a whole number in 1..4096, got 0"):
+        Architecture(hidden=0)
+
+
+def test_the_shipped_skills_load():
+    for name in ("purple_circle", "beige_square"):
+        skill = skills.load(name)
+        assert (skill.task, skill.tau, skill.gamma) == (name, 0.05, 1.0)
+        assert skill.q(FRAMES).isfinite().all()

@@ -1,6 +1,14 @@
 """Soft DQN from pixels: the soft target, the replay memory, seeding, and a short real training."""
 
+import dataclasses
+import json
 import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -8,12 +16,15 @@ import pytest
 import torch
 
 import lab
+import lab.commands.train as train_command
 import skills
+from lab.cli import main
+from lab.commands.outputs import writing
 from lab.env.game import OBJECTS, random_layouts
 from lab.env.vector import CollectVectorEnv
 from lab.oracle.evaluate import play_greedy
 from skills.replay import ReplayBuffer
-from skills.train import Experience, soft_target
+from skills.train import LIMITS, Experience, Limit, soft_target
 
 ANY_OBJECT = "|".join(OBJECTS)
 
@@ -81,10 +92,48 @@ def test_the_same_seed_gives_the_same_weights():
 
 
 def test_bad_training_settings_are_refused():
-    with pytest.raises(ValueError, match="tau must be > 0, got 0"):
+    with pytest.raises(ValueError, match="tau must be a number in 1e-06..1e.06, got 0"):
         skills.TrainSettings(tau=0)
-    with pytest.raises(ValueError, match="envs must be >= 1, got 0"):
+    with pytest.raises(ValueError, match="envs must be a whole number in 1..4096, got 0"):
         skills.TrainSettings(envs=0)
+
+
+def bad_values(limit: Limit) -> list:
+    values = [None, "1", True, -1, limit.high * 2]
+    if limit.above_low:
+        values.append(limit.low)
+    elif limit.low > 0:
+        values.append(limit.low - 1 if limit.whole else limit.low / 2)
+    return values + ([1.5, 2.0] if limit.whole else [math.nan, math.inf, -math.inf])
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [(name, value) for name, limit in LIMITS.items() for value in bad_values(limit)],
+)
+def test_every_training_setting_is_checked(name, value):
+    shown = repr(value) if isinstance(value, str) or value is None else value
+    with pytest.raises(ValueError, match=re.escape(f"{name} must be {LIMITS[name]}, got {shown}")):
+        skills.TrainSettings(**{name: value})
+
+
+def test_every_setting_has_its_limit_and_numpy_numbers_become_python_ones():
+    assert set(LIMITS) == {f.name for f in dataclasses.fields(skills.TrainSettings)}
+    settings = skills.TrainSettings(steps=np.int64(20_000), tau=np.float32(0.5))
+    assert type(settings.steps) is int and type(settings.tau) is float
+    json.dumps(dataclasses.asdict(settings))
+
+
+def test_training_that_would_make_no_update_is_refused():
+    with pytest.raises(ValueError, match=r"steps \(5000\) end before learning_starts \(10000\)"):
+        skills.TrainSettings(steps=5_000)
+    with pytest.raises(ValueError, match=r"updates_per_step \(0.001\) makes no update in the 313"):
+        skills.TrainSettings(steps=20_000, updates_per_step=1e-3)
+    with pytest.raises(ValueError, match="makes no update in the 10"):  # ten 0.1s sum to < 1
+        skills.TrainSettings(steps=100, envs=10, learning_starts=0, updates_per_step=0.1)
+    # The last batched step reaches learning_starts (313 x 32 = 10016): one step of updates.
+    assert skills.TrainSettings(steps=9_990).batched_steps == 313
+    skills.TrainSettings(steps=100, envs=10, learning_starts=0, updates_per_step=0.1 + 1e-9)
 
 
 def test_a_short_training_learns_to_collect_better_than_random():
@@ -104,3 +153,164 @@ def test_a_short_training_learns_to_collect_better_than_random():
         lambda f: rng.random((len(f), 5)), layouts, ANY_OBJECT, max_steps=100
     )
     assert trained.mean() > random_policy.mean() + 2.0, (trained.mean(), random_policy.mean())
+
+
+TINY = ("--steps", "10048", "--eval-layouts", "5", "--no-progress")
+"""A `lab train` of a few seconds: 4 updates after the 10,000 exploring steps."""
+
+
+def lab_train(capsys, *args: str) -> tuple[int, str, str]:
+    """`lab train` with TINY and `args` in this process: its exit status, stdout and stderr."""
+    try:
+        main(["train", *TINY, *args])
+        code = 0
+    except SystemExit as stop:
+        code = stop.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+LAB_MISTAKES = [
+    (["--updates-per-step", "0"], "--updates-per-step must be a number in 1e-06..1000.0, got 0.0"),
+    (
+        ["--updates-per-step", "-1"],
+        "--updates-per-step must be a number in 1e-06..1000.0, got -1.0",
+    ),
+    (
+        ["--updates-per-step", "nan"],
+        "--updates-per-step must be a number in 1e-06..1000.0, got nan",
+    ),
+    (["--tau", "inf"], "--tau must be a number in 1e-06..1000000.0, got inf"),
+    (["--tau", "0"], "--tau must be a number in 1e-06..1000000.0, got 0.0"),
+    (["--steps", "0"], "--steps must be a whole number in 1..10000000000, got 0"),
+    (["--steps", "5000"], "--steps 5000, --envs 32 and --updates-per-step 2.0: steps (5000) end"),
+    (["--seed", "-1"], "--seed must be a whole number in 0..4294967295, got -1"),
+    (["--envs", "0"], "--envs must be a whole number in 1..4096, got 0"),
+    (["--threads", "0"], "--threads must be a whole number in 1..256, got 0"),
+    (["--eval-layouts", "0"], "--eval-layouts must be a whole number in 1..100000, got 0"),
+    (["--episode-steps", "0"], "--episode-steps must be a whole number in 1..1000000, got 0"),
+    (["--task", "red_circle"], "unknown task 'red_circle': a task is one or more distinct"),
+    (["--task", "purple_circle|purple_circle"], "unknown task 'purple_circle|purple_circle'"),
+    (["--out", ""], "--out must name a directory, got ''"),
+    (["--out", "{file}"], "--out {file} is a file: give a directory"),
+    (["--out", "{file}/lib"], "--out {file}/lib is under {file}, a file: give a directory"),
+    (["--record", "{file}/curves.rrd"], "--record {file}/curves.rrd cannot be made: {file} is a"),
+    (["--record", "{tmp}"], "--record {tmp} is a directory; give a file"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), LAB_MISTAKES)
+def test_a_lab_train_mistake_is_one_line_before_anything_runs(tmp_path, capsys, args, message):
+    names = {"file": tmp_path / "a-file", "tmp": tmp_path}
+    names["file"].write_text("not a directory")
+    out = tmp_path / "lib"
+    code, _, err = lab_train(capsys, "--out", str(out), *[a.format(**names) for a in args])
+    assert code == 2 and err.count("\n") == 1 and err.startswith("error: "), err
+    assert message.format(**names) in err
+    assert not out.exists()
+
+
+def test_lab_train_trains_what_skills_train_does(tmp_path, capsys):
+    code, out, _ = lab_train(capsys, "--out", str(tmp_path), "--seed", "5")
+    assert code == 0 and out.endswith(f"wrote {tmp_path / 'purple_circle.safetensors'}\n")
+    by_lab = skills.load(tmp_path / "purple_circle")
+    settings = skills.TrainSettings(steps=10048, seed=5)
+    direct = skills.train(make_env("purple_circle", 100), settings, progress=False).network
+    assert all(
+        torch.equal(v, direct.state_dict()[k]) for k, v in by_lab.network.state_dict().items()
+    )
+    assert by_lab.metadata["training"]["settings"] == dataclasses.asdict(settings)
+
+
+def test_lab_train_overwrites_a_skill_only_with_force(tmp_path, capsys):
+    assert lab_train(capsys, "--out", str(tmp_path))[0] == 0
+    files = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert sorted(files) == ["purple_circle.json", "purple_circle.safetensors"]  # no lock left
+    code, _, err = lab_train(capsys, "--out", str(tmp_path), "--seed", "1")
+    assert code == 2 and "purple_circle.safetensors exists: --force overwrites it" in err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == files
+    (tmp_path / "purple_circle.safetensors").unlink()  # metadata alone is refused as well
+    code, _, err = lab_train(capsys, "--out", str(tmp_path), "--seed", "1")
+    assert code == 2 and "purple_circle.json exists: --force overwrites it" in err
+    assert lab_train(capsys, "--out", str(tmp_path), "--seed", "1", "--force")[0] == 0
+    command = skills.load(tmp_path / "purple_circle").metadata["command"]
+    assert "--seed 1" in command and "--force" not in command
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)
+
+
+def test_two_trainings_of_one_skill_do_not_run_at_once(tmp_path, capsys):
+    with writing(tmp_path / "purple_circle"):
+        code, _, err = lab_train(capsys, "--out", str(tmp_path))
+    assert code == 2 and "purple_circle is being written by another process" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_stops_lab_train_with_one_line_and_nothing_saved(tmp_path, capsys):
+    """A real SIGINT in training; meanwhile the running training holds the skill's lock."""
+    lib = tmp_path / "new" / "lib"
+    command = [sys.executable, "-m", "lab", "train", "--steps", "1000000", "--out", str(lib)]
+    process = subprocess.Popen(
+        [*command, "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        lock, deadline = lib / "purple_circle.lock", time.monotonic() + 120
+        while process.poll() is None and time.monotonic() < deadline:
+            if lock.exists() and lock.read_text().strip():  # its process id: training has begun
+                break
+            time.sleep(0.05)
+        code, _, err = lab_train(capsys, "--out", str(lib))
+        assert code == 2 and f"being written by another process (pid {process.pid})" in err, err
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    # 130, or death by SIGINT (which a shell reports as 130): CPython ends a process so, whatever
+    # its exit status, once a KeyboardInterrupt has left code run by exec() of a string (as
+    # namedtuple and dataclass creation do on a lazy import), even one caught later.
+    assert process.returncode in (130, -signal.SIGINT), out + err
+    assert out == f"stopped by Ctrl-C: nothing was saved to {lib}\n" and "Traceback" not in err
+    assert not (tmp_path / "new").exists()  # the directories it made, empty, are gone too
+
+
+def test_ctrl_c_in_the_evaluation_saves_nothing(tmp_path, capsys, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_command, "evaluate_skill", interrupted)
+    code, out, err = lab_train(capsys, "--out", str(tmp_path / "lib"))
+    assert code == 130 and out == f"stopped by Ctrl-C: nothing was saved to {tmp_path / 'lib'}\n"
+    assert err == "" and not (tmp_path / "lib").exists()
+
+
+def test_ctrl_c_while_lab_train_saves_keeps_the_whole_skill(tmp_path, capsys, monkeypatch):
+    real_replace = os.replace
+
+    def interrupted_replace(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real_replace(*args)
+
+    monkeypatch.setattr(os, "replace", interrupted_replace)
+    code, out, _ = lab_train(capsys, "--out", str(tmp_path))
+    monkeypatch.undo()
+    path = tmp_path / "purple_circle.safetensors"
+    assert code == 130 and out == f"stopped by Ctrl-C after writing {path}\n"
+    assert skills.load(path).metadata["evaluation"]["layouts"] == 5
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"task": 5}, "unknown task 5"),
+        ({"out": 5}, "--out must be a path, got 5"),
+        ({"record": None}, "--record must be a path, got None"),
+        ({"force": "yes"}, "--force must be true or false, got 'yes'"),
+        ({"progress": 1}, "--progress must be true or false, got 1"),
+        ({"steps": 2.5e4}, "--steps must be a whole number in 1..10000000000, got 25000.0"),
+        ({"tau": "0.05"}, "--tau must be a number in 1e-06..1000000.0, got '0.05'"),
+    ],
+)
+def test_lab_train_settings_of_the_wrong_kind_are_refused(change, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        train_command.TrainSettings(**change)
