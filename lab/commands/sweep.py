@@ -141,6 +141,10 @@ def main(settings: SweepSettings) -> None:
     from lab.loop.sweep import groups
 
     out = settings.directory
+    if settings.address:  # a cluster that is not there is refused before anything is written
+        from lab.loop.ray_executor import check_address
+
+        check_address(settings.address)
     with writing(out):
         check_directory(settings, lab.versions())
         specs = table_1_specs(settings.algorithms, settings.settings, settings.seeds)
