@@ -89,8 +89,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             sub.epilog = getattr(module, "epilog", lambda: None)()
     args = vars(top.parse_args(argv))
     name = args.pop("command")
-    module = importlib.import_module(f"lab.commands.{name}")
     try:
+        module = importlib.import_module(f"lab.commands.{name}")
         settings = settings_class(name, module)(
             **{key: tuple(v) if isinstance(v, list) else v for key, v in args.items()}
         )

@@ -11,6 +11,8 @@ differ per sample: [n_skills, *batch], one weight vector per leading index of th
 
 from __future__ import annotations
 
+import math
+import numbers
 import sys
 from typing import TypeVar
 
@@ -38,6 +40,17 @@ def check_weights(w: object, n_skills: int) -> np.ndarray:
     return scaled / scaled.sum(axis=0)
 
 
+def check_tau(tau: object) -> float:
+    """`tau` as a float, if it is a finite number > 0 (ValueError naming it if not)."""
+    try:
+        value = float(tau) if isinstance(tau, numbers.Real) and not isinstance(tau, bool) else 0.0
+    except OverflowError:  # an int beyond any float
+        value = math.inf
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"tau must be a finite number > 0, got {tau!r}")
+    return value
+
+
 def compose(qs: Array, w: object, tau: float) -> Array:
     """Eq. 9 over a stack of Q-values `qs` [n_skills, ...], numpy array or torch tensor alike.
 
@@ -45,8 +58,7 @@ def compose(qs: Array, w: object, tau: float) -> Array:
     `batch` is the leading shape of `qs[0]`. Returns Q_w with the shape of `qs[0]`, of the same
     kind, dtype and device as `qs`.
     """
-    if not (isinstance(tau, int | float | np.floating) and np.isfinite(tau) and tau > 0):
-        raise ValueError(f"tau must be a finite number > 0, got {tau!r}")
+    check_tau(tau)
     weights = check_weights(w, len(qs))
     if weights.shape[1:] != tuple(np.shape(qs)[1 : weights.ndim]):
         raise ValueError(

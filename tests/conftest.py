@@ -15,3 +15,10 @@ def children_hear_ctrl_c():
     """
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+STOPPED = (130, -signal.SIGINT)
+"""How a `lab` child stopped by Ctrl-C may exit: 130, or killed by SIGINT (which a shell also
+reports as 130). CPython 3.11 ends the process by SIGINT, whatever exit status it asked for,
+once a KeyboardInterrupt went through code run by `exec` (a dataclass or namedtuple being made
+when the signal came), even though the lab caught it and said "stopped"."""

@@ -23,7 +23,7 @@ def test_mistakes_print_one_line_and_exit_2():
     for args, message in [
         (("demo", "--seed", "x"), "invalid int value: 'x'"),
         (("demo", "--skills", "red_circle", "beige_square"), "unknown task 'red_circle'"),
-        (("demo", "--layouts", "0"), "--layouts must be >= 1, got 0"),
+        (("demo", "--layouts", "0"), "--layouts must be a whole number in 1..100000, got 0"),
         (("fly",), "invalid choice: 'fly'"),
         (("replay",), "required: PATH"),
         (("replay", "nothing.rrd"), "no such recording file: nothing.rrd"),

@@ -295,9 +295,11 @@ def test_without_continuous_bandits_there_is_no_estimates_figure(recordings, tmp
 def test_nothing_readable_is_a_clear_error(recordings, tmp_path, capsys):
     with pytest.raises(ValueError, match=f"no .rrd files in {tmp_path}"):
         main(ReportSettings(paths=(str(tmp_path),), out=str(tmp_path / "out")))
-    with pytest.raises(ValueError, match="none of the 1 recordings in .*garbage.rrd could be read"):
+    with pytest.raises(
+        ValueError, match="none of the 1 recordings in .*garbage.rrd could be read: .*Not an RRD"
+    ):
         main(ReportSettings(paths=(str(recordings / "garbage.rrd"),), out=str(tmp_path)))
-    assert capsys.readouterr().err.count("\n") == 1
+    assert capsys.readouterr().err == ""  # the reason is in the error's one line
     with pytest.raises(FileNotFoundError, match="no such recording file or directory: nowhere"):
         main(ReportSettings(paths=("nowhere",), out=str(tmp_path)))
 

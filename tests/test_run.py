@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import rerun as rr
+from conftest import STOPPED
 from rerun.chunk import RrdReader
 
 from lab.loop.preferences import Preference
@@ -171,7 +172,7 @@ def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
     wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 3)
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
-    assert process.returncode == 130, out + err  # stopped, not finished: not 0
+    assert process.returncode in STOPPED, out + err  # stopped, not finished: not 0
     assert "stopped after" in out and str(tmp_path / "run.rrd") in out
     assert len(scalars(tmp_path / "run.rrd", "/bandit/reward")) >= 3
 

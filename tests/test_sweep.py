@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import STOPPED
 
 from lab.cli import main
 from lab.commands.sweep import SweepSettings
@@ -114,7 +115,7 @@ def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop, resu
     if stop == signal.SIGKILL:
         assert process.returncode == -signal.SIGKILL, stderr
     else:
-        assert process.returncode == 130, stderr
+        assert process.returncode in STOPPED, stderr  # stopped, not finished: not 0
         assert "the same command resumes from the last checkpoint" in stdout
     stopped_at = json.loads(checkpoint.read_text())["t"]
     assert 0 < stopped_at < 50

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from conftest import STOPPED
 
 import lab
 import lab.commands.train as train_command
@@ -266,10 +267,7 @@ def test_ctrl_c_stops_lab_train_with_one_line_and_nothing_saved(tmp_path, capsys
         if process.poll() is None:
             process.kill()
             process.communicate()
-    # 130, or death by SIGINT (which a shell reports as 130): CPython ends a process so, whatever
-    # its exit status, once a KeyboardInterrupt has left code run by exec() of a string (as
-    # namedtuple and dataclass creation do on a lazy import), even one caught later.
-    assert process.returncode in (130, -signal.SIGINT), out + err
+    assert process.returncode in STOPPED, out + err
     assert out == f"stopped by Ctrl-C: nothing was saved to {lib}\n" and "Traceback" not in err
     assert not (tmp_path / "new").exists()  # the directories it made, empty, are gone too
 

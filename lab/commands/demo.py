@@ -8,11 +8,12 @@ objects worth +1, the others -1, 0.1 per step).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
 
+from lab.commands.settings import MAX_LAYOUTS, MAX_SEED, check_ranges
 from lab.env import ENV_ID
 from lab.env.game import FREE_INDEX, OBJECTS, SIZE, WALL, parse_task, random_layouts, task_rewards
 from lab.oracle.exact import greedy_returns, soft_value_iteration
@@ -24,13 +25,13 @@ SYMBOLS = dict(zip(OBJECTS, "PpBbLl", strict=True))
 class DemoSettings:
     """Settings of `lab demo`."""
 
-    seed: int = 0
+    seed: int = field(default=0, metadata={"range": (0, MAX_SEED)})
     """seed of the shown layout and of the layouts averaged over"""
     skills: tuple[str, ...] = ("purple_circle", "beige_square")
     """the base tasks composed, each a task name of the game"""
-    tau: float = 0.05
+    tau: float = field(default=0.05, metadata={"range": (0.001, 10.0)})
     """entropy temperature of the oracle's soft Q (Eq. 9 uses the same)"""
-    layouts: int = 1000
+    layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
     """random layouts behind each mean return"""
 
     def __post_init__(self) -> None:
@@ -38,8 +39,7 @@ class DemoSettings:
             raise ValueError(f"--skills takes two tasks, got {len(self.skills)}: {self.skills}")
         for task in self.skills:
             parse_task(task)
-        if self.layouts < 1:
-            raise ValueError(f"--layouts must be >= 1, got {self.layouts}")
+        check_ranges(self)
 
 
 def board_text(layout: np.ndarray) -> str:

@@ -24,12 +24,19 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lab.commands.outputs import check_new, writing
-from lab.commands.settings import THREADS, check_port
-from lab.env.collect import check_max_steps
+from lab.commands.settings import (
+    MAX_LAYOUTS,
+    MAX_SEED,
+    MAX_STEPS,
+    MAX_THREADS,
+    THREADS,
+    check_port,
+    check_ranges,
+)
 
 
 @dataclass(frozen=True)
@@ -50,13 +57,13 @@ class GuiSettings:
     """let the first run overwrite an existing --record file"""
     files: str = "recordings"
     """the directory in which the page loads and saves bandit states (paths relative to it)"""
-    truth_layouts: int = 1000
+    truth_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
     """fixed random layouts behind the oracle's mu(w) and w*"""
-    max_steps: int = 1000
+    max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
     """step limit of an episode"""
-    seed: int = 0
+    seed: int = field(default=0, metadata={"range": (0, MAX_SEED)})
     """seed of the layouts and contexts the page draws"""
-    threads: int = THREADS
+    threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
     """torch threads"""
 
     def __post_init__(self) -> None:
@@ -67,11 +74,7 @@ class GuiSettings:
             raise ValueError(f"--record must name an .rrd file, got {self.record!r}")
         if not self.files or (Path(self.files).exists() and not Path(self.files).is_dir()):
             raise ValueError(f"--files must name a directory, got {self.files!r}")
-        if self.truth_layouts < 1:
-            raise ValueError(f"--truth-layouts must be >= 1, got {self.truth_layouts}")
-        if self.seed < 0:
-            raise ValueError(f"--seed must be >= 0, got {self.seed}")
-        check_max_steps(self.max_steps)
+        check_ranges(self)
 
 
 def claim_record(held: contextlib.ExitStack, record: Path, force: bool) -> None:

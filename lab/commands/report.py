@@ -8,7 +8,8 @@ their seeds are the replicates. DIR receives the figures (`lab.report.figures`) 
 the results table (`lab.report.table`, as `lab sweep` writes it) and the figures. A killed run's
 file (no footer) is reported up to its last recorded iteration and marked "stopped at k/N"; one
 cut mid-message is read up to the cut. A file that cannot be read, or is not a run's recording,
-prints one line to stderr ("skipped PATH: why") and the others are reported.
+prints one line to stderr ("skipped PATH: why") and the others are reported; if none can be
+read, the one line says why the first could not.
 """
 
 from __future__ import annotations
@@ -59,12 +60,15 @@ def main(settings: ReportSettings) -> None:
             run = read_run(path)
             recorded.append((RunResult.of_recording(run), run))
         except ValueError as error:
-            print(f"skipped {error}", file=sys.stderr)
             skipped.append(str(error))
     if not recorded:
+        more = f" (and {len(skipped) - 1} more)" if len(skipped) > 1 else ""
         raise ValueError(
-            f"none of the {len(files)} recordings in {', '.join(settings.paths)} could be read"
+            f"none of the {len(files)} recordings in {', '.join(settings.paths)} could be read: "
+            f"{skipped[0]}{more}"
         )
+    for reason in skipped:
+        print(f"skipped {reason}", file=sys.stderr)
     groups = by_setting(recorded, lambda pair: pair[0], paper=True)
     table, recordings = [], []
     for _, pairs in groups:

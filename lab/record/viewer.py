@@ -19,6 +19,8 @@ from urllib.parse import quote
 import rerun_cli
 
 HOST = "127.0.0.1"
+RRD_MAGIC = b"RRF2"
+"""The first bytes of an .rrd file (Rerun 0.41)."""
 START_TIMEOUT_S = 30.0
 
 
@@ -42,6 +44,9 @@ def viewer_argv(path: str | Path, grpc_port: int, web_port: int | None) -> list[
         raise FileNotFoundError(f"no such recording file: {path}")
     if not path.is_file() or path.suffix != ".rrd":
         raise ValueError(f"a recording is an .rrd file, got {path}")
+    with path.open("rb") as file:
+        if file.read(4) != RRD_MAGIC:
+            raise ValueError(f"{path} is not a Rerun recording (it does not start as an .rrd)")
     argv = [str(rerun_binary()), str(path), "--bind", HOST, "--port", str(grpc_port)]
     if web_port is not None:
         argv += ["--web-viewer", "--web-viewer-port", str(web_port)]
