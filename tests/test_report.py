@@ -314,3 +314,29 @@ def test_a_file_cut_mid_message_is_read_up_to_the_cut(recordings, tmp_path):
     complete = read_run(recordings / "continuous" / "hoo-0.rrd")
     assert 0 < run.done < complete.done
     np.testing.assert_array_equal(run.reward, complete.reward[: run.done])
+
+
+def test_runs_that_are_not_replicates_are_not_averaged_and_differences_are_named(tmp_path):
+    """Two recordings of one bandit, params and preset, with other skills: two rows, each
+    saying which skills; a recording of a bandit the lab does not know: skipped, one line."""
+    for skills_source, seed in (("oracle", 0), ("shipped", 1)):
+        recording = RunRecording(
+            tmp_path / f"{skills_source}.rrd",
+            {**config("ucb-a1", seed), "skill_source": {"source": skills_source}},
+        )
+        recording.at(0)
+        recording.iteration(np.array([0.5, 0.5]), 0.1 + seed, 0.1 + seed, 0.0, np.array([0.5] * 2))
+        recording.close()
+    stranger = RunRecording(tmp_path / "stranger.rrd", {**config("ucb-a1", 2), "bandit": "nope"})
+    stranger.at(0)
+    stranger.iteration(np.array([0.5, 0.5]), 0.0, 0.0, 0.0, np.array([0.5, 0.5]))
+    stranger.close()
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+        main(ReportSettings(paths=(str(tmp_path),), out=str(tmp_path / "out")))
+    assert stderr.getvalue() == (
+        f"skipped {tmp_path / 'stranger.rrd'}: unknown bandit 'nope' in its /config\n"
+    )
+    rows = table((tmp_path / "out" / "report.md").read_text())
+    assert list(rows) == [("ucb", "alpha=1 · skills=oracle"), ("ucb", "alpha=1 · skills=shipped")]
+    assert [row[5] for row in rows.values()] == ["0.1000 ± 0.0000", "1.1000 ± 0.0000"]

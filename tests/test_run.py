@@ -196,3 +196,42 @@ def test_run_mistakes_print_one_line_and_exit_2(args, message):
     )
     assert result.returncode == 2 and message in result.stderr, result.stderr
     assert result.stderr.count("\n") == 1
+
+
+def test_a_second_writer_of_a_recording_is_refused_and_an_existing_one_kept(tmp_path):
+    first = run_in_subprocess(tmp_path, "--iterations", "100000")
+    wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 2)
+    try:
+        second = run_in_subprocess(tmp_path, "--iterations", "3", "--seed", "2", "--force")
+        _, err = second.communicate(timeout=120)
+        assert second.returncode == 2 and err.count("\n") == 1, err
+        assert f"being written by another process (pid {first.pid})" in err
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=60)
+    assert not (tmp_path / "run.rrd.lock").exists()
+    kept = read_run(tmp_path / "run.rrd")
+    again = run_in_subprocess(tmp_path, "--iterations", "3", "--seed", "2")
+    _, err = again.communicate(timeout=120)
+    assert again.returncode == 2 and "run.rrd exists: --force overwrites it" in err, err
+    assert read_run(tmp_path / "run.rrd").done == kept.done and kept.config["seed"] == 0
+    forced = run_in_subprocess(tmp_path, "--iterations", "3", "--seed", "2", "--force")
+    forced.communicate(timeout=120)
+    assert forced.returncode == 0 and read_run(tmp_path / "run.rrd").config["seed"] == 2
+
+
+def test_ctrl_c_in_the_start_up_is_one_line(tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    command = [sys.executable, "-m", "lab", "run", "--skills", "shipped", "--no-progress"]
+    process = subprocess.Popen(
+        [*command, "--out", str(tmp_path / "run.rrd")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    assert process.stdout.readline().startswith("the oracle's truth: value maps")  # seconds long
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode in STOPPED, out + err
+    assert err == "lab run: stopped by Ctrl-C\n", err

@@ -173,3 +173,25 @@ def test_the_grid_is_table_1():
     assert [p["R"] for p in TABLE_1["lints"]] == pytest.approx([0, 0.01, 0.5, 1, 2**0.5])
     assert all(len(settings) == 5 for settings in TABLE_1.values())
     assert np.allclose([p["tau"] for p in TABLE_1["softmax"]], [0.1, 0.2, 0.3, 0.4, 0.5])
+
+
+def test_a_finished_sweep_run_again_rewrites_no_recording(small):
+    out, results = small
+    recordings = sorted((out / "runs").glob("*.rrd"))
+    before = {path: path.stat().st_mtime_ns for path in recordings}
+    assert sweep(out) == results
+    assert {path: path.stat().st_mtime_ns for path in recordings} == before
+
+
+def test_a_second_sweep_into_one_directory_is_refused(tmp_path):
+    out = tmp_path / "one"
+    command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out)]
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert first.stdout.readline().startswith("sweep of 8 runs")  # it holds the directory
+        second = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2 and second.stderr.count("\n") == 1, second.stderr
+        assert f"being written by another process (pid {first.pid})" in second.stderr
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait(timeout=30)
