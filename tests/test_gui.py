@@ -390,7 +390,8 @@ def test_a_second_lab_gui_on_the_same_record_is_refused(tmp_path):
         if first.poll() is None:
             first.kill()
             first.wait()
-    assert first.returncode == 0 and "lab gui stopped." in output, output
+    # 0, or killed by SIGINT if the signal fell in a dataclass being made (see conftest.STOPPED)
+    assert first.returncode in (0, -signal.SIGINT) and "lab gui stopped." in output, output
     assert not record.exists() and not (tmp_path / "same.rrd.lock").exists()
 
 

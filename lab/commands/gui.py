@@ -106,7 +106,8 @@ def main(settings: GuiSettings) -> None:
 
         held.enter_context(skills.use_threads(settings.threads))
         print(f"loading skills {settings.skills!r} and the oracle's truth ...", flush=True)
-        try:
+        session, live = None, None
+        try:  # Ctrl-C at any moment is the way to stop the GUI: "stopped", exit 0
             session = Session(
                 settings.skills,
                 settings.truth_layouts,
@@ -116,27 +117,26 @@ def main(settings: GuiSettings) -> None:
                 settings.files,
                 settings.force,
             )
-        except KeyboardInterrupt:
-            print("lab gui stopped.", flush=True)
-            return
-        live = LiveGui(session, settings.host, settings.port)
-        if not is_loopback(settings.host):
-            print(
-                f"warning: serving on {settings.host}, not loopback: the page is plain HTTP, so "
-                "anyone who can watch the traffic can read its token and use it",
-                flush=True,
-            )
-        print(f"bandit states: loaded and saved inside {settings.files}{os.sep}", flush=True)
-        print(f"lab gui: {live.url}  (Ctrl-C stops it)", flush=True)
-        try:
+            live = LiveGui(session, settings.host, settings.port)
+            if not is_loopback(settings.host):
+                print(
+                    f"warning: serving on {settings.host}, not loopback: the page is plain HTTP, "
+                    "so anyone who can watch the traffic can read its token and use it",
+                    flush=True,
+                )
+            print(f"bandit states: loaded and saved inside {settings.files}{os.sep}", flush=True)
+            print(f"lab gui: {live.url}  (Ctrl-C stops it)", flush=True)
             while live.alive:
                 time.sleep(0.2)
         except KeyboardInterrupt:
             print("\nstopping ...", flush=True)
         finally:
-            live.close()
-        if session.runs_started and session.record:
+            if live is not None:
+                live.close()
+            elif session is not None:
+                session.close()
+        if session is not None and session.runs_started and session.record:
             print(f"recording: {session.record} (later runs beside it: -2, -3, ...)", flush=True)
-        if live.failure is not None:
+        if live is not None and live.failure is not None:
             raise RuntimeError(f"lab gui failed: {live.failure!r}") from live.failure
         print("lab gui stopped.", flush=True)
