@@ -278,7 +278,9 @@ def test_figures_are_valid_pngs_embedded_in_the_report(reported):
 
 def test_without_continuous_bandits_there_is_no_estimates_figure(recordings, tmp_path, capsys):
     (tmp_path / "estimates.png").write_bytes(b"stale")
-    main(ReportSettings(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path)))
+    with pytest.raises(ValueError, match="estimates.png exists: --force overwrites it"):
+        main(ReportSettings(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path)))
+    main(ReportSettings(paths=(str(recordings / "ucb-a2-0.rrd"),), out=str(tmp_path), force=True))
     assert not (tmp_path / "estimates.png").exists()
     assert {p.name for p in tmp_path.iterdir()} == {
         "bandits.png",

@@ -54,7 +54,7 @@ def writing(path: str | Path) -> Iterator[None]:
         os.close(fd)
 
 
-def check_new(path: str | Path, force: bool, flag: str = "--out") -> None:
+def check_new(path: str | Path, force: bool, flag: str = "--out", other: str = "file") -> None:
     """ValueError if `path` exists and `force` is not set."""
     if Path(path).exists() and not force:
-        raise ValueError(f"{path} exists: --force overwrites it, or {flag} names another file")
+        raise ValueError(f"{path} exists: --force overwrites it, or {flag} names another {other}")

@@ -18,6 +18,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab.commands.outputs import check_new, writing
+
 
 @dataclass(frozen=True)
 class ReportSettings:
@@ -27,6 +29,8 @@ class ReportSettings:
     """recordings to report: .rrd files, or directories (every *.rrd below them)"""
     out: str = "report"
     """directory the figures and report.md are written to"""
+    force: bool = False
+    """overwrite a report already in --out"""
 
 
 def find_recordings(paths: tuple[str, ...]) -> list[Path]:
@@ -50,51 +54,54 @@ def main(settings: ReportSettings) -> None:
     # Imported here, not above: `lab report --help` needs neither matplotlib nor rerun.
     from lab.loop.results import RunResult
     from lab.record.reader import read_run
-    from lab.report.figures import SettingRecordings, write_figures
+    from lab.report.figures import FIGURES, SettingRecordings, write_figures
     from lab.report.table import SettingResults, best_settings, by_setting, markdown_table
 
-    files = find_recordings(settings.paths)
-    recorded, skipped = [], []
-    for path in files:
-        try:
-            run = read_run(path)
-            recorded.append((RunResult.of_recording(run), run))
-        except ValueError as error:
-            skipped.append(str(error))
-    if not recorded:
-        more = f" (and {len(skipped) - 1} more)" if len(skipped) > 1 else ""
-        raise ValueError(
-            f"none of the {len(files)} recordings in {', '.join(settings.paths)} could be read: "
-            f"{skipped[0]}{more}"
-        )
-    for reason in skipped:
-        print(f"skipped {reason}", file=sys.stderr)
-    groups = by_setting(recorded, lambda pair: pair[0], paper=True)
-    table, recordings = [], []
-    for _, pairs in groups:
-        results, runs = zip(*pairs, strict=True)
-        first = results[0]
-        table.append(
-            SettingResults(first.preset, first.bandit, first.params, first.replicates, results)
-        )
-        recordings.append(
-            SettingRecordings(first.preset, first.bandit, first.params, first.replicates, runs)
-        )
     out = Path(settings.out)
-    out.mkdir(parents=True, exist_ok=True)
-    best = [s.key for s in best_settings(table)]
-    figures = write_figures(recordings, best, out)
-    lines = [
-        "# Bandit runs",
-        "",
-        f"{len(recorded)} runs in {len(table)} settings. Values are mean ± std across seeds "
-        "(ddof 0) of each run's last recorded iteration; w is the first skill's weight.",
-        "",
-        *markdown_table(table),
-    ]
-    for name, title in figures.items():
-        lines += ["", f"## {title}", "", f"![{title}]({name})"]
-    if skipped:
-        lines += ["", "## Files not read", ""] + [f"- {reason}" for reason in skipped]
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    print(f"report of {len(recorded)} runs in {len(table)} settings: {out / 'report.md'}")
+    with writing(out):  # one report at a time into a directory
+        for name in ("report.md", *FIGURES):
+            check_new(out / name, settings.force, other="directory")
+        files = find_recordings(settings.paths)
+        recorded, skipped = [], []
+        for path in files:
+            try:
+                run = read_run(path)
+                recorded.append((RunResult.of_recording(run), run))
+            except ValueError as error:
+                skipped.append(str(error))
+        if not recorded:
+            more = f" (and {len(skipped) - 1} more)" if len(skipped) > 1 else ""
+            raise ValueError(
+                f"none of the {len(files)} recordings in {', '.join(settings.paths)} could be "
+                f"read: {skipped[0]}{more}"
+            )
+        for reason in skipped:
+            print(f"skipped {reason}", file=sys.stderr)
+        groups = by_setting(recorded, lambda pair: pair[0], paper=True)
+        table, recordings = [], []
+        for _, pairs in groups:
+            results, runs = zip(*pairs, strict=True)
+            first = results[0]
+            table.append(
+                SettingResults(first.preset, first.bandit, first.params, first.replicates, results)
+            )
+            recordings.append(
+                SettingRecordings(first.preset, first.bandit, first.params, first.replicates, runs)
+            )
+        out.mkdir(parents=True, exist_ok=True)
+        best = [s.key for s in best_settings(table)]
+        figures = write_figures(recordings, best, out)
+        lines = [
+            "# Bandit runs",
+            "",
+            f"{len(recorded)} runs in {len(table)} settings. Values are mean ± std across seeds "
+            "(ddof 0) of each run's last recorded iteration; w is the first skill's weight.",
+            "",
+            *markdown_table(table),
+        ]
+        for name, title in figures.items():
+            lines += ["", f"## {title}", "", f"![{title}]({name})"]
+        if skipped:
+            lines += ["", "## Files not read", ""] + [f"- {reason}" for reason in skipped]
+        (out / "report.md").write_text("\n".join(lines) + "\n")
+        print(f"report of {len(recorded)} runs in {len(table)} settings: {out / 'report.md'}")
