@@ -7,13 +7,14 @@
 This layer knows torch and gymnasium, never `lab`: `skills.train` learns on any batched pixel env.
 """
 
-from skills.compose import check_weights, compose
+from skills.compose import RULES, check_weights, compose, composition, max_weighted
 from skills.library import Skill, check_compatible, compose_skills, load, save, shipped
 from skills.network import Architecture, CellQNetwork
 from skills.threads import use_threads
 from skills.train import TrainSettings, train
 
 __all__ = [
+    "RULES",
     "Architecture",
     "CellQNetwork",
     "Skill",
@@ -22,7 +23,9 @@ __all__ = [
     "check_weights",
     "compose",
     "compose_skills",
+    "composition",
     "load",
+    "max_weighted",
     "save",
     "shipped",
     "train",

@@ -7,6 +7,9 @@ computed as a logsumexp of Q_i / tau + log w_i, so it neither overflows nor unde
 zero, one per skill; they are normalised to sum 1 (Eq. 9 is stated on the simplex, and scaling
 every weight by c only shifts Q_w by tau * log c, which changes no policy). Weights may also
 differ per sample: [n_skills, *batch], one weight vector per leading index of the Q-values.
+
+`max_weighted` is the rule the paper's original code used instead, max_i w_i Q_i, kept to show
+what it does (`RULES`, `composition(rule)`): it is not Eq. 9 and not exact.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import math
 import numbers
 import sys
+from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
@@ -51,6 +55,17 @@ def check_tau(tau: object) -> float:
     return value
 
 
+def fitted_weights(w: object, qs: Array) -> np.ndarray:
+    """`check_weights` of `w`, shaped to broadcast against `qs` [n_skills, ...]."""
+    weights = check_weights(w, len(qs))
+    if weights.shape[1:] != tuple(np.shape(qs)[1 : weights.ndim]):
+        raise ValueError(
+            f"weights of shape {list(weights.shape)} do not fit Q-values of shape "
+            f"{list(np.shape(qs))}: per-sample weights are [n_skills, *leading shape]"
+        )
+    return weights.reshape(weights.shape + (1,) * (np.ndim(qs) - weights.ndim))
+
+
 def compose(qs: Array, w: object, tau: float) -> Array:
     """Eq. 9 over a stack of Q-values `qs` [n_skills, ...], numpy array or torch tensor alike.
 
@@ -59,15 +74,9 @@ def compose(qs: Array, w: object, tau: float) -> Array:
     kind, dtype and device as `qs`.
     """
     check_tau(tau)
-    weights = check_weights(w, len(qs))
-    if weights.shape[1:] != tuple(np.shape(qs)[1 : weights.ndim]):
-        raise ValueError(
-            f"weights of shape {list(weights.shape)} do not fit Q-values of shape "
-            f"{list(np.shape(qs))}: per-sample weights are [n_skills, *leading shape]"
-        )
-    shape = weights.shape + (1,) * (np.ndim(qs) - weights.ndim)
+    weights = fitted_weights(w, qs)
     with np.errstate(divide="ignore"):
-        log_w = np.log(weights).reshape(shape)
+        log_w = np.log(weights)
     torch = sys.modules.get("torch")
     if torch is not None and isinstance(qs, torch.Tensor):
         log_w = torch.as_tensor(log_w, dtype=qs.dtype, device=qs.device)
@@ -80,3 +89,27 @@ def compose(qs: Array, w: object, tau: float) -> Array:
     z = z.astype(dtype, copy=False)
     top = z.max(axis=0)
     return tau * (top + np.log(np.exp(z - top).sum(axis=0)))
+
+
+def max_weighted(qs: Array, w: object, tau: float | None = None) -> Array:
+    """The original code's rule, max_i w_i Q_i, NOT the paper's Eq. 9: a skill of weight 0
+    counts as Q = 0 (not as absent), and the weights scale values rather than shift them. Same
+    arguments and result as `compose` (`tau`, which it does not use, only for the same call)."""
+    weights = fitted_weights(w, qs)
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(qs, torch.Tensor):
+        return (torch.as_tensor(weights, dtype=qs.dtype, device=qs.device) * qs).amax(dim=0)
+    values = np.asarray(qs)
+    dtype = values.dtype if np.issubdtype(values.dtype, np.floating) else np.float64
+    return (weights * values.astype(dtype, copy=False)).max(axis=0).astype(dtype, copy=False)
+
+
+RULES = {"eq9": compose, "max-weighted": max_weighted}
+"""The composition rules by name: the paper's Eq. 9, and the original code's max_i w_i Q_i."""
+
+
+def composition(rule: str) -> Callable[[Array, object, float], Array]:
+    """The rule named `rule` (one of `RULES`)."""
+    if rule not in RULES:
+        raise ValueError(f"unknown composition rule {rule!r}; rules: {', '.join(RULES)}")
+    return RULES[rule]

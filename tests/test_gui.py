@@ -194,7 +194,7 @@ def test_a_context_shows_the_bandits_and_the_oracles_weights(live, page, tmp_pat
     expect(control(page, "x[0:5]")).not_to_have_value(before, timeout=TIMEOUT_MS)
     x = live.session.context
     bandit_w = trained.best_weight(x)[0]
-    oracle_w, _ = truth.best(preference.values(x), 0.1)
+    oracle_w = truth.best(preference.values(x), 0.1).midpoint
     shows(page, f"w = {bandit_w:.2f} · oracle w*(x) = {oracle_w:.2f}")
     expect(control(page, "hidden seed")).to_have_value(str(seed))
     click(page, "Apply the bandit's weight")

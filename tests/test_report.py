@@ -49,6 +49,7 @@ def synthetic(setting: str, seed: int) -> dict[str, np.ndarray]:
         "mean_reward": np.cumsum(reward) / np.arange(1, ITERATIONS + 1),
         "regret": np.cumsum(MU.max() - MU[arm]),
         "estimate": rng.uniform(0.3, 0.7, ITERATIONS),
+        "mean_weight": np.cumsum(GRID[arm]) / np.arange(1, ITERATIONS + 1),
     }
 
 
@@ -82,13 +83,14 @@ def write_run(path: str, setting: str, seed: int, hang_after: int | None = None)
     recording = RunRecording(path, config(setting, seed))
     for t in range(ITERATIONS):
         recording.at(t)
-        w, e = GRID[data["arm"][t]], data["estimate"][t]
+        w, e, m = GRID[data["arm"][t]], data["estimate"][t], data["mean_weight"][t]
         recording.iteration(
             np.array([w, 1 - w]),
             data["reward"][t],
             data["mean_reward"][t],
             data["regret"][t],
             np.array([e, 1 - e]),
+            np.array([m, 1 - m]),
         )
         if bandit in ("ucb", "linucb"):
             counts = np.bincount(data["arm"][: t + 1], minlength=len(GRID))
@@ -146,7 +148,7 @@ def expected_rates(setting: str, killed: bool) -> str:
     return " → ".join(f"{np.mean(v):.4f} ± {np.std(v):.4f}" for v in (first, last))
 
 
-DIGITS = {"mean_reward": 4, "regret": 2, "estimate": 3}
+DIGITS = {"mean_reward": 4, "regret": 2, "estimate": 3, "mean_weight": 3}
 """The decimals the table gives each column."""
 
 
@@ -243,7 +245,8 @@ def test_the_table_has_a_row_per_setting_with_the_numbers_of_the_runs(reported):
         assert row[6] == expected(setting, "regret", killed=killed)
         assert row[7] == expected_rates(setting, killed=killed)
         assert row[8] == ("—" if bandit == "linucb" else expected(setting, "estimate", killed))
-        assert row[9] == ("—" if bandit == "linucb" else "0.50")
+        assert row[9] == ("—" if bandit == "linucb" else expected(setting, "mean_weight", killed))
+        assert row[10] == ("—" if bandit == "linucb" else "0.50")
     assert stdout == f"report of 16 runs in 5 settings: {out / 'report.md'}\n"
 
 

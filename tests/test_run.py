@@ -106,7 +106,8 @@ def test_contextual_values_move_the_best_weight_with_the_context():
     high = np.clip(2.5 + 2.5 * np.sign(direction), 0, 5)
     low = 5 - high
     assert preference.values(high)[0] > 0.99 and preference.values(low)[0] < -0.99
-    assert TRUTH.best(preference.values(high), 0.1)[0] > TRUTH.best(preference.values(low), 0.1)[0]
+    high_w, low_w = (TRUTH.best(preference.values(x), 0.1).midpoint for x in (high, low))
+    assert high_w > low_w
 
 
 def test_a_recording_holds_the_design_entity_paths(tmp_path):
@@ -185,7 +186,10 @@ def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
             "ucb takes no parameter 'rho'; its parameters: alpha, arms, ties",
         ),
         (("--bandit", "ucb", "--param", "alpha"), "is written NAME=VALUE, got 'alpha'"),
-        (("--bandit", "linucb", "--preset", "paper"), "needs --preset paper-contextual"),
+        (("--bandit", "linucb", "--preset", "paper"), "needs a contextual preset such as"),
+        (("--bandit", "hoo", "--preset", "contextual-positive"), "needs a context-free preset"),
+        (("--preset", "unequal:dv=9"), "dv"),
+        (("--values", "purple_circle=1", "--preset", "paper"), "drop --preset paper"),
         (("--bandit", "hoo", "--param", "rho=1.5"), "rho"),
         (("--skills", "/no/such/dir"), "--skills must be shipped, oracle or a skill directory"),
     ],

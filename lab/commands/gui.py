@@ -27,20 +27,18 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab.commands.agent import SkillSettings
 from lab.commands.outputs import check_new, writing
 from lab.commands.settings import (
-    MAX_LAYOUTS,
     MAX_SEED,
-    MAX_STEPS,
     MAX_THREADS,
     THREADS,
     check_port,
-    check_ranges,
 )
 
 
 @dataclass(frozen=True)
-class GuiSettings:
+class GuiSettings(SkillSettings):
     """Settings of `lab gui`."""
 
     host: str = "127.0.0.1"
@@ -48,8 +46,6 @@ class GuiSettings:
     token can be read on the way)"""
     port: int = 8080
     """port to serve on (if it is taken, viser takes the next free one; the printed URL is right)"""
-    skills: str = "shipped"
-    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
     record: str = ""
     """write each bandit run started in the page to this new .rrd (later ones to the next free
     FILE-2.rrd, FILE-3.rrd, ...)"""
@@ -57,16 +53,13 @@ class GuiSettings:
     """let the first run overwrite an existing --record file"""
     files: str = "recordings"
     """the directory in which the page loads and saves bandit states (paths relative to it)"""
-    truth_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
-    """fixed random layouts behind the oracle's mu(w) and w*"""
-    max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
-    """step limit of an episode"""
     seed: int = field(default=0, metadata={"range": (0, MAX_SEED)})
     """seed of the layouts and contexts the page draws"""
     threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
     """torch threads"""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if not self.host:
             raise ValueError("--host must be an address to serve on, e.g. 127.0.0.1")
         check_port("--port", self.port)
@@ -74,7 +67,6 @@ class GuiSettings:
             raise ValueError(f"--record must name an .rrd file, got {self.record!r}")
         if not self.files or (Path(self.files).exists() and not Path(self.files).is_dir()):
             raise ValueError(f"--files must name a directory, got {self.files!r}")
-        check_ranges(self)
 
 
 def claim_record(held: contextlib.ExitStack, record: Path, force: bool) -> None:
@@ -103,6 +95,7 @@ def main(settings: GuiSettings) -> None:
         from lab.gui.guard import is_loopback
         from lab.gui.server import LiveGui
         from lab.gui.session import Session
+        from lab.loop.truth import cache_directory
 
         held.enter_context(skills.use_threads(settings.threads))
         print(f"loading skills {settings.skills!r} and the oracle's truth ...", flush=True)
@@ -116,6 +109,8 @@ def main(settings: GuiSettings) -> None:
                 settings.record,
                 settings.files,
                 settings.force,
+                settings.tau,
+                cache_directory(),
             )
             live = LiveGui(session, settings.host, settings.port)
             if not is_loopback(settings.host):

@@ -5,33 +5,31 @@
 
 The bandit's parameters are those its class declares (`bandits.defaults`), given as
 `--param NAME=VALUE`; the preset is the bandit's (paper, or paper-contextual for a contextual
-bandit) unless `--preset` names it.
+bandit) unless `--preset` names one (`lab.loop.preferences`; docs/presets.md), or `--values`
+and `--step-cost` make a custom one.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import bandits
+from lab.commands.agent import AgentSettings
 from lab.commands.outputs import check_new, writing
 from lab.commands.settings import (
     MAX_ITERATIONS,
-    MAX_LAYOUTS,
     MAX_SEED,
-    MAX_STEPS,
     MAX_THREADS,
     THREADS,
-    check_ranges,
     command_line,
 )
-from lab.loop.preferences import PRESETS, preset_for
+from lab.loop.preferences import Preference, custom_preset, preset_for, preset_text
 from lab.loop.specs import RunSpec, params_text, parse_params, settable, value_text
 
 
 @dataclass(frozen=True)
-class RunSettings:
+class RunSettings(AgentSettings):
     """Settings of `lab run`."""
 
     bandit: str = field(default="hoo", metadata={"choices": bandits.NAMES})
@@ -42,35 +40,37 @@ class RunSettings:
     """iterations of Algorithm 1 (episodes)"""
     seed: int = field(default=0, metadata={"range": (0, MAX_SEED)})
     """seed of the bandit, the layouts, the contexts and the hidden preference function"""
-    preset: str = field(default="", metadata={"choices": PRESETS})
-    """the preferences (default: the bandit's, paper or paper-contextual)"""
-    skills: str = "shipped"
-    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
+    preset: str = field(default="", metadata={"metavar": "PRESET"})
+    """the preferences: paper, paper-contextual[:d=D], unequal:dv=DV, contextual-positive[:d=D]
+    or custom:OBJECT=V,...[,step_cost=C] (default: the bandit's, paper or paper-contextual)"""
+    values: str = field(default="", metadata={"metavar": "OBJECT=V,..."})
+    """any preference over the six objects (the others worth -1): a custom preset"""
+    step_cost: float | None = field(default=None, metadata={"range": (0.0, 100.0)})
+    """the custom preset's cost of a step (default 0.1)"""
     out: str = ""
     """the recording's path (default: recordings/<run name>.rrd)"""
     force: bool = False
     """overwrite the recording if it exists"""
     frames_every: int = field(default=1, metadata={"range": (0, MAX_ITERATIONS)})
     """record frames and value maps of every k-th episode (0: none)"""
-    max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
-    """step limit of an episode"""
-    policy: Literal["greedy", "boltzmann"] = "greedy"
-    """act greedily on the composed Q, or sample from its Boltzmann policy at the skills' tau"""
     threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
     """torch threads (1 is robust on a busy machine)"""
-    truth_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
-    """fixed random layouts behind the oracle's expected returns"""
     progress: bool = True
     """show a progress bar"""
 
     def __post_init__(self) -> None:
-        check_ranges(self)
-        if self.preset and self.preset not in PRESETS:
-            raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
-        if self.preset and self.preset != preset_for(self.bandit):
+        super().__post_init__()
+        if (self.values or self.step_cost is not None) and self.preset:
             raise ValueError(
-                f"--bandit {self.bandit} needs --preset {preset_for(self.bandit)} "
-                "(only contextual bandits see x)"
+                f"--values and --step-cost make a custom preset: drop --preset {self.preset}"
+            )
+        contextual = Preference(self.preference(), self.seed).contextual
+        if contextual != (self.bandit in bandits.CONTEXTUAL):
+            needs = "context-free" if contextual else "contextual"
+            raise ValueError(
+                f"--bandit {self.bandit} needs a {needs} preset such as --preset "
+                f"{preset_for(self.bandit)} (only contextual bandits see x), got "
+                f"{self.preference()}"
             )
         bandits.make(self.bandit, seed=self.seed, **self.params())  # refuses bad values now
 
@@ -85,10 +85,14 @@ class RunSettings:
         """Where the recording goes."""
         return Path(self.out) if self.out else Path("recordings") / f"{self.spec().name}.rrd"
 
+    def preference(self) -> str:
+        """The preset's canonical text (`lab.loop.preferences`)."""
+        if self.values or self.step_cost is not None:
+            return custom_preset(self.values, self.step_cost)
+        return preset_text(self.preset or preset_for(self.bandit))
+
     def spec(self) -> RunSpec:
-        return RunSpec(
-            self.bandit, self.params(), self.seed, self.preset or preset_for(self.bandit)
-        )
+        return RunSpec(self.bandit, self.params(), self.seed, self.preference())
 
 
 def epilog() -> str:
@@ -108,21 +112,18 @@ def main(settings: RunSettings) -> None:
 
     import skills
     from lab.loop.runs import Runs
-    from lab.loop.sources import load_source
-    from lab.loop.truth import Truth
 
     spec, path = settings.spec(), settings.path
     with writing(path), skills.use_threads(settings.threads):
         check_new(path, settings.force)
-        source = load_source(settings.skills)
-        truth = Truth(source, settings.truth_layouts, settings.max_steps, say=print)
+        source = settings.open_source()
+        truth = settings.open_truth(source)
         every = settings.frames_every
         runs = Runs(
             [spec],
             source,
             truth,
             settings.max_steps,
-            settings.policy,
             record_to=lambda s: path,
             frames=lambda t: every > 0 and t % every == 0,
             config={
@@ -152,9 +153,16 @@ def main(settings: RunSettings) -> None:
             f"  mean reward {result.mean_reward:.4f}; final cumulative regret {result.regret:.2f}"
         )
     if runs.t and oracle:
+        low, high = oracle["best_interval"]
+        estimator = (
+            "end of the most-played path" if spec.bandit in ("hoo", "zooming") else "best arm"
+        )
         print(
-            f"  best-weight estimate w = {result.estimate:.3f}; the oracle's best w* = "
-            f"{oracle['best_weight']:.2f} (expected return {oracle['best_mean_reward']:.4f})"
+            f"  best-weight estimate w = {result.estimate:.3f} ({estimator}); mean chosen w = "
+            f"{result.mean_weight:.3f}\n  the oracle's best w* = {oracle['best_weight']:.2f}, the "
+            f"middle of the weights within a standard error of the best, [{low:.2f}, {high:.2f}]; "
+            f"expected return {oracle['best_mean_reward']:.4f} "
+            f"± {oracle['best_standard_error']:.4f}"
         )
     print(f"  recording: {path}\n  view it:   lab replay {path}")
     if stopped:

@@ -49,7 +49,10 @@ def check_ranges(settings: Any) -> None:
         if "range" not in field.metadata:
             continue
         low, high = field.metadata["range"]
-        value, whole = getattr(settings, field.name), hints[field.name] is int
+        value, kind = getattr(settings, field.name), hints[field.name]
+        if value is None and isinstance(kind, types.UnionType) and type(None) in kind.__args__:
+            continue  # an optional setting left unset
+        whole = kind is int
         kind = "a whole number" if whole else "a number"
         ok = isinstance(value, numbers.Integral if whole else numbers.Real)
         if not ok or isinstance(value, bool) or not (math.isfinite(value) and low <= value <= high):
@@ -57,18 +60,20 @@ def check_ranges(settings: Any) -> None:
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """The docstring written under each field of a dataclass."""
-    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    """The docstring written under each field of a dataclass (and of the dataclasses it
+    extends)."""
     docs = {}
-    for node, after in itertools.pairwise(body):
-        if (
-            isinstance(node, ast.AnnAssign)
-            and isinstance(node.target, ast.Name)
-            and isinstance(after, ast.Expr)
-            and isinstance(after.value, ast.Constant)
-            and isinstance(after.value.value, str)
-        ):
-            docs[node.target.id] = " ".join(after.value.value.split())
+    for part in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
+        body = ast.parse(textwrap.dedent(inspect.getsource(part))).body[0].body
+        for node, after in itertools.pairwise(body):
+            if (
+                isinstance(node, ast.AnnAssign)
+                and isinstance(node.target, ast.Name)
+                and isinstance(after, ast.Expr)
+                and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)
+            ):
+                docs[node.target.id] = " ".join(after.value.value.split())
     return docs
 
 

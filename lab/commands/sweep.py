@@ -29,15 +29,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 from lab import write_atomically
+from lab.commands.agent import AgentSettings
 from lab.commands.outputs import writing
 from lab.commands.settings import (
     MAX_ITERATIONS,
-    MAX_LAYOUTS,
     MAX_SEED,
-    MAX_STEPS,
     MAX_THREADS,
     THREADS,
-    check_ranges,
 )
 from lab.loop.paper import PAPER_SEEDS, TABLE_1, table_1_specs
 
@@ -47,7 +45,7 @@ RAY_INSTALL = "pip install -c constraints.txt -e '.[ray]'"
 
 
 @dataclass(frozen=True)
-class SweepSettings:
+class SweepSettings(AgentSettings):
     """Settings of `lab sweep`."""
 
     preset: Literal["paper"] = "paper"
@@ -62,8 +60,6 @@ class SweepSettings:
     """iterations of Algorithm 1 in every run"""
     seeds: tuple[int, ...] = PAPER_SEEDS
     """the seeds every setting runs with"""
-    skills: str = "shipped"
-    """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
     out: str = ""
     """the sweep's directory (default: recordings/sweep-<preset>-<skills>)"""
     frames_every: int = field(default=100, metadata={"range": (0, MAX_ITERATIONS)})
@@ -74,16 +70,13 @@ class SweepSettings:
     """local: all runs in this process; ray: a Ray task per algorithm"""
     address: str = ""
     """the Ray cluster to join (default: start a local Ray instance)"""
-    max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
-    """step limit of an episode"""
-    truth_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
-    """fixed random layouts behind the oracle's expected returns"""
     threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
     """torch threads of each group"""
     progress: bool = True
     """show a progress bar"""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         unknown = [name for name in self.algorithms if name not in TABLE_1]
         if unknown or not self.algorithms:
             raise ValueError(
@@ -96,7 +89,6 @@ class SweepSettings:
         bad = [seed for seed in self.seeds if not 0 <= seed <= MAX_SEED]
         if bad:
             raise ValueError(f"--seeds must be whole numbers in 0..{MAX_SEED}, got {bad[0]}")
-        check_ranges(self)
         if self.address and self.executor != "ray":
             raise ValueError(f"--address {self.address} needs --executor ray")
         if self.executor == "ray" and importlib.util.find_spec("ray") is None:
@@ -105,7 +97,12 @@ class SweepSettings:
     @property
     def directory(self) -> Path:
         name = Path(self.skills).name if Path(self.skills).is_dir() else self.skills
-        return Path(self.out) if self.out else Path("recordings") / f"sweep-{self.preset}-{name}"
+        play = [f"tau{self.tau:g}"] if self.tau is not None else []
+        play += [self.compose] if self.compose != "eq9" else []
+        play += [self.policy] if self.policy != "greedy" else []
+        play += [f"ptau{self.policy_tau:g}"] if self.policy_tau is not None else []
+        default = Path("recordings") / "-".join(["sweep", self.preset, name, *play])
+        return Path(self.out) if self.out else default
 
     def results_settings(self) -> dict[str, Any]:
         """The settings that make a sweep's results; resuming needs the same ones."""

@@ -89,14 +89,15 @@ def task_rewards(task: str) -> np.ndarray:
 
 
 def episode_returns(
-    values: np.ndarray, collected: np.ndarray, steps: np.ndarray, step_cost: float
+    values: np.ndarray, collected: np.ndarray, steps: np.ndarray, step_cost: float | np.ndarray
 ) -> np.ndarray:
-    """Returns under per-episode object values [E, 6] of episodes that collected object
-    `collected` [E] (-1: none) after `steps` [E] steps."""
+    """Returns under per-episode object values [E, 6] and step costs (one, or [E]) of episodes
+    that collected object `collected` [E] (-1: none) after `steps` [E] steps."""
     values = np.broadcast_to(values, (len(collected), N_OBJECTS))
+    cost = np.broadcast_to(np.asarray(step_cost, dtype=np.float64), (len(collected),))
     picked = collected >= 0
-    returns = -step_cost * steps.astype(np.float64)
-    returns[picked] += step_cost + values[picked, collected[picked]]
+    returns = -cost * steps.astype(np.float64)
+    returns[picked] += cost[picked] + values[picked, collected[picked]]
     return returns
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import bandits
 from lab.gui.state import SessionState
 from lab.loop.preferences import CONTEXT_DIM, CONTEXT_HIGH, Preference
+from lab.loop.truth import BestWeights
 
 CONTEXT_PRESETS = {
     "middle: all 2.5": CONTEXT_HIGH / 2,
@@ -115,8 +116,9 @@ class ContextPanel(SessionState):
         self._context_changed()
 
     @property
-    def oracle_for_context(self) -> tuple[float, float]:
-        """w*(x) and mu(w*(x), x) under paper-contextual with the hidden function's seed."""
+    def oracle_for_context(self) -> BestWeights:
+        """w*(x) (the weights tied for best) under paper-contextual with the hidden function's
+        seed."""
         preference = Preference("paper-contextual", self.pref_seed)
         return self.truth.best(preference.values(self.context), preference.step_cost)
 
@@ -184,9 +186,11 @@ class ContextPanel(SessionState):
         self._decide()
 
     def _context_changed(self) -> None:
-        """After x or the hidden seed changed: paper-contextual's values, the bandit's weight."""
-        if self.preset == "paper-contextual":
-            self.values = Preference("paper-contextual", self.pref_seed).values(self.context)
+        """After x or the hidden seed changed: a contextual preset's values, the bandit's
+        weight."""
+        preference = Preference(self.preset, self.pref_seed) if self.preset != "custom" else None
+        if preference is not None and preference.contextual:
+            self.values = preference.values(self.context)
             self.changed.add("prefs")
             self._curve()
         self.bandit_weight = None

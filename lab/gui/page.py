@@ -354,15 +354,20 @@ class Page:
         each = ", ".join(f"{name} {wi:.2f}" for name, wi in zip(self.names, w, strict=True))
         self.weights_md.content = f"**w = {w[0]:.2f}** on the simplex: {each}; tau {session.tau:g}"
         mu_w = session.mu[round(float(w[0]) * (len(GRID) - 1))]  # on the curve's 0.01 grid
-        best_w, best_mu = session.best
+        best = session.best
         self.curve_md.content = (
-            f"oracle: **w\\* = {best_w:.2f}**, mu(w\\*) = {best_mu:.4f} · your w = {w[0]:.2f}: "
-            f"mu = {mu_w:.4f} (greedy, at the skills' tau {session.source.tau:g})"
+            f"oracle: **w\\* = {best.midpoint:.2f}** (within a standard error of the best: "
+            f"[{best.low:.2f}, {best.high:.2f}]), mu(w\\*) = {best.mean_reward:.4f} ± "
+            f"{best.standard_error:.4f} · your w = {w[0]:.2f}: mu = {mu_w:.4f} (greedy, at the "
+            f"skills' tau {session.source.tau:g})"
         )
 
     def _show_context(self, session: Session) -> None:
-        best_w, best_mu = session.oracle_for_context
-        oracle = f"**oracle** w\\*(x) = {best_w:.2f} (mu {best_mu:.4f})"
+        best = session.oracle_for_context
+        oracle = (
+            f"**oracle** w\\*(x) = {best.midpoint:.2f} [{best.low:.2f}, {best.high:.2f}] "
+            f"(mu {best.mean_reward:.4f})"
+        )
         if session.bandit_weight is None and session.context_bandit:
             bandit = "**bandit**: asking ..."
         elif session.bandit_weight is None:

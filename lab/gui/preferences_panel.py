@@ -7,11 +7,18 @@ import numpy as np
 
 from lab.env.game import OBJECTS
 from lab.gui.state import SessionState
-from lab.loop.preferences import PRESETS, Preference
-from lab.loop.truth import GRID
+from lab.loop.preferences import Preference
 
-PREFERENCE_PRESETS = (*PRESETS, "custom")
-"""The page's presets: the lab's, and custom (values or step cost edited by hand)."""
+PREFERENCE_PRESETS = (
+    "paper",
+    "paper-contextual",
+    "unequal:dv=0.05",
+    "unequal:dv=0.2",
+    "contextual-positive",
+    "custom",
+)
+"""The page's presets (`lab.loop.preferences`; the contextual ones follow the Context panel's
+x), and custom: values or step cost edited by hand."""
 
 
 class PreferencesPanel(SessionState):
@@ -50,5 +57,5 @@ class PreferencesPanel(SessionState):
     def _curve(self) -> None:
         """The oracle's mu(w) and w* under the values and step cost now."""
         self.mu = self.truth.curve(self.values, self.step_cost)
-        self.best = (float(GRID[self.mu.argmax()]), float(self.mu.max()))
+        self.best = self.truth.best(self.values, self.step_cost)
         self.changed.add("curve")

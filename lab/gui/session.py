@@ -46,8 +46,11 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         record: str | Path = "",
         files: str | Path = "recordings",
         overwrite_record: bool = False,
+        skills_tau: float | None = None,
+        cache: Path | None = None,
     ) -> None:
         self.truth_layouts, self.max_steps = truth_layouts, check_max_steps(max_steps)
+        self.skills_tau, self.cache = skills_tau, cache
         self.record = Path(record) if record else None
         self.overwrite_record = overwrite_record
         self.files = Path(files)
@@ -55,7 +58,9 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.changed, self.messages = set(), {}
         # Skills
         self.skills_spec = skills_spec
-        self.source, self.truth = load_skills(skills_spec, truth_layouts, max_steps)
+        self.source, self.truth = load_skills(
+            skills_spec, truth_layouts, max_steps, skills_tau, cache
+        )
         self._loading = None
         self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="load-skills")
         # Manual weights

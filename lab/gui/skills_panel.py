@@ -2,17 +2,25 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from lab.gui.state import SessionState
 from lab.loop.preferences import Preference
 from lab.loop.sources import SkillSource, load_source
 from lab.loop.truth import Truth
 
 
-def load_skills(spec: str, truth_layouts: int, max_steps: int) -> tuple[SkillSource, Truth]:
-    """The skills (`lab.loop.sources.load_source`) and the truth about them, its mu cache
-    warmed for the paper's preference."""
-    source = load_source(spec)
-    truth = Truth(source, truth_layouts, max_steps)
+def load_skills(
+    spec: str,
+    truth_layouts: int,
+    max_steps: int,
+    tau: float | None = None,
+    cache: Path | None = None,
+) -> tuple[SkillSource, Truth]:
+    """The skills (`lab.loop.sources.load_source`, the oracle's at `tau`) and the truth about
+    them (kept in `cache`), its mu table warmed for the paper's preference."""
+    source = load_source(spec, tau)
+    truth = Truth(source, truth_layouts, max_steps, cache=cache)
     paper = Preference("paper", 0)
     truth.curve(paper.values(), paper.step_cost)
     return source, truth
@@ -28,7 +36,9 @@ class SkillsPanel(SessionState):
         if self._loading:
             raise ValueError(f"still loading skills {self._loading[0]!r}; wait for them")
         spec = spec.strip()
-        future = self._loader.submit(load_skills, spec, self.truth_layouts, self.max_steps)
+        future = self._loader.submit(
+            load_skills, spec, self.truth_layouts, self.max_steps, self.skills_tau, self.cache
+        )
         self._loading = (spec, future)
         self.changed.add("skills")
         return f"loading skills {spec!r} ..."

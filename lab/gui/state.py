@@ -23,7 +23,7 @@ import bandits
 from lab.env.vector import CollectVectorEnv
 from lab.gui.background_run import BackgroundRun, RunView
 from lab.loop.sources import SkillSource
-from lab.loop.truth import Truth
+from lab.loop.truth import BestWeights, Truth
 
 
 class SessionState:
@@ -44,6 +44,10 @@ class SessionState:
     rng: np.random.Generator
     """draws the layouts and contexts"""
     truth_layouts: int
+    skills_tau: float | None
+    """the oracle's tau (`lab gui --tau`; None: the shipped skills')"""
+    cache: Path | None
+    """where truths are kept between runs (None: nowhere)"""
     max_steps: int
     record: Path | None
     """where a bandit run is recorded (later ones beside it, at the next free FILE-2.rrd,
@@ -72,7 +76,7 @@ class SessionState:
     step_cost: float
     mu: np.ndarray
     """the oracle's mu(w) on `lab.loop.truth.GRID`"""
-    best: tuple[float, float]
+    best: BestWeights
     """the oracle's w* and mu(w*)"""
 
     # Context (context_panel.py)

@@ -35,6 +35,9 @@ def play_run(
 ) -> tuple[list[float], list[float]]:
     """The run's return R_t and cumulative regret after each of `iterations` iterations; with a
     `recording`, its series and (on iterations `frames` names) its frames are logged there."""
+    if truth.play.policy != "greedy":
+        raise ValueError("the reference loop plays greedily; its truth must be the greedy one")
+    rule = skills.composition(truth.play.rule)
     bandit = bandits.make(spec.bandit, seed=spec.seed, **spec.params)
     preference = Preference(spec.preset, spec.seed)
     context_rng = np.random.default_rng([spec.seed, 1])
@@ -51,7 +54,7 @@ def play_run(
         done, info = False, {}
         while not done:
             q = source.q(obs[None], env.unwrapped.state[None].astype(np.int64))
-            action = int(skills.compose(q, w[:, None], source.tau).argmax(axis=1)[0])
+            action = int(rule(q, w[:, None], source.tau).argmax(axis=1)[0])
             if recording and frames(t):
                 recording.frame(obs, action)
             obs, _, terminated, truncated, info = env.step(action)
@@ -62,7 +65,7 @@ def play_run(
         steps = np.array([info["steps"]])
         ret = float(episode_returns(values[None], picked, steps, preference.step_cost)[0])
         bandit.update(w, ret, x)
-        best = truth.best(values, preference.step_cost)[1]
+        best = truth.best_mean_reward(values, preference.step_cost)
         regret += best - truth.mean_return(w[0], values, preference.step_cost)
         returns.append(ret)
         regrets.append(regret)

@@ -30,6 +30,12 @@ def replicate_settings(config: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def interval(config: dict[str, Any]) -> tuple[float, float] | None:
+    """The oracle's interval of weights tied for best, as a run's /config holds it."""
+    low_high = config.get("oracle", {}).get("best_interval")
+    return (float(low_high[0]), float(low_high[1])) if low_high else None
+
+
 def regret_rates(regret: np.ndarray) -> tuple[float, float]:
     """Regret per iteration over the first and over the last tenth of a cumulative series."""
     k = max(1, len(regret) // 10)
@@ -60,9 +66,14 @@ class RunResult:
     regret_last: float
     """regret per iteration over its last tenth"""
     estimate: float | None
-    """the best-weight estimate w of the first skill (context-free presets only)"""
+    """the best-weight estimate w of the first skill (context-free presets only; HOO and
+    Zooming: the end of the most-played path)"""
+    mean_weight: float | None
+    """the mean of the first skill's chosen weights, the paper's estimate (context-free only)"""
     best_weight: float | None
-    """the oracle's best w (context-free presets only)"""
+    """the oracle's best w: the midpoint of the weights tied for best (context-free only)"""
+    best_interval: tuple[float, float] | None = None
+    """the weights tied for best, [low, high] (`lab.loop.truth.BestWeights`)"""
     replicates: dict[str, Any] = field(default_factory=dict)
     """`replicate_settings` of its configuration: runs that agree on it and on preset, bandit
     and params are replicates"""
@@ -73,7 +84,7 @@ class RunResult:
         config = run.config
         if config["bandit"] not in bandits.NAMES:
             raise ValueError(f"{run.path}: unknown bandit {config['bandit']!r} in its /config")
-        estimate = float(run.estimate[-1])
+        estimate, mean_weight = float(run.estimate[-1]), float(run.mean_weight[-1])
         try:
             contextual = Preference(config["preset"], int(config["seed"])).contextual
         except (ValueError, TypeError) as error:
@@ -92,7 +103,9 @@ class RunResult:
             regret_first=first,
             regret_last=last,
             estimate=None if contextual or math.isnan(estimate) else estimate,
+            mean_weight=None if contextual or math.isnan(mean_weight) else mean_weight,
             best_weight=config.get("oracle", {}).get("best_weight"),
+            best_interval=interval(config),
             replicates=replicate_settings(config),
         )
 
@@ -108,5 +121,7 @@ class RunResult:
             "mean_reward": self.mean_reward,
             "regret": self.regret,
             "estimate": self.estimate,
+            "mean_weight": self.mean_weight,
             "best_weight": self.best_weight,
+            "best_interval": self.best_interval,
         }

@@ -33,11 +33,19 @@ from bandits.arms import ArmsBandit
 from lab.env.game import episode_returns
 from lab.env.vector import CollectVectorEnv
 from lab.loop.preferences import Preference
-from lab.loop.results import RunResult, regret_rates, replicate_settings
+from lab.loop.results import RunResult, interval, regret_rates, replicate_settings
 from lab.loop.sources import SkillSource
 from lab.loop.specs import RunSpec
 from lab.loop.truth import GRID, Truth
 from lab.record.writer import RunRecording
+
+
+def derived(spec: RunSpec, preference: Preference) -> dict[str, Any]:
+    """Bandit parameters a run sets itself: a contextual bandit's context dimension is its
+    preset's."""
+    if spec.bandit in bandits.CONTEXTUAL and preference.contextual:
+        return {"context_dim": preference.context_dim}
+    return {}
 
 
 class Runs:
@@ -49,7 +57,6 @@ class Runs:
         source: SkillSource,
         truth: Truth,
         max_steps: int = 1000,
-        policy: str = "greedy",
         record_to: Callable[[RunSpec], Path | None] = lambda spec: None,
         frames: Callable[[int], bool] = lambda t: True,
         config: dict[str, Any] | None = None,
@@ -57,9 +64,13 @@ class Runs:
         batched: bool = False,
     ) -> None:
         self.specs, self.source, self.truth = specs, source, truth
-        self.policy, self.frames, self.batched = policy, frames, batched
-        self.bandits = [bandits.make(s.bandit, seed=s.seed, **s.params) for s in specs]
+        self.play, self.frames, self.batched = truth.play, frames, batched
+        self.compose = skills.composition(truth.play.rule)
         self.preferences = [Preference(s.preset, s.seed) for s in specs]
+        self.bandits = [
+            bandits.make(s.bandit, seed=s.seed, **{**derived(s, p), **s.params})
+            for s, p in zip(specs, self.preferences, strict=True)
+        ]
         self.context_rngs = [np.random.default_rng([s.seed, 1]) for s in specs]
         self.action_rngs = [np.random.default_rng([s.seed, 2]) for s in specs]
         self.env = CollectVectorEnv(
@@ -71,6 +82,8 @@ class Runs:
         self.regret = np.zeros(len(specs))
         """each run's cumulative regret; `regrets` holds it after every iteration"""
         self.regrets: list[list[float]] = [[] for _ in specs]
+        self.weight_sums = np.zeros((len(source.names), len(specs)))
+        """each run's chosen weights summed: their mean is the paper's best-weight estimate"""
         self.last_weights = np.full((len(source.names), len(specs)), np.nan)
         self.configs = [{**self.run_config(i), **(config or {})} for i in range(len(specs))]
         self.recordings = []
@@ -91,23 +104,29 @@ class Runs:
             "given_params": spec.params,
             "seed": spec.seed,
             "preset": spec.preset,
+            "contextual": self.preferences[i].contextual,
             "skills": list(self.source.names),
             "skill_source": self.source.describe(),
             "tau": self.source.tau,
-            "policy": self.policy,
+            "policy": self.play.policy,
+            "policy_tau": self.truth.policy_tau if self.play.policy == "boltzmann" else None,
+            "compose": self.play.rule,
             "max_steps": self.env.max_steps,
             "truth_layouts": len(self.truth.layouts),
             "versions": lab.versions(),
         }
         preference = self.preferences[i]
         if not preference.contextual:
-            values = preference.values()
-            mu = self.truth.curve(values, preference.step_cost)
+            values, cost = preference.values(), preference.step_cost
+            best = self.truth.best(values, cost)
             config["oracle"] = {
                 "w": GRID.tolist(),
-                "mu": mu.tolist(),
-                "best_weight": float(GRID[mu.argmax()]),
-                "best_mean_reward": float(mu.max()),
+                "mu": self.truth.curve(values, cost).tolist(),
+                "standard_error": self.truth.standard_errors(values, cost).tolist(),
+                "best_weight": best.midpoint,
+                "best_interval": [best.low, best.high],
+                "best_mean_reward": best.mean_reward,
+                "best_standard_error": best.standard_error,
             }
         return config
 
@@ -131,14 +150,20 @@ class Runs:
             self._log_value_maps(recorded, weights)
         collected, steps = self._play(weights, recorded)
         values = np.stack([p.values(x) for p, x in zip(self.preferences, contexts, strict=True)])
-        returns = episode_returns(values, collected, steps, self.preferences[0].step_cost)
+        costs = np.array([p.step_cost for p in self.preferences])
+        returns = episode_returns(values, collected, steps, costs)
         self.truth.prepare(weights[0])
+        self.weight_sums += weights
         for i, (bandit, x) in enumerate(zip(self.bandits, contexts, strict=True)):
             w = weights[:, i]
             bandit.update(w, float(returns[i]), x)
             cost = self.preferences[i].step_cost
             oracle = self.configs[i].get("oracle")  # context-free: the best is known already
-            best = oracle["best_mean_reward"] if oracle else self.truth.best(values[i], cost)[1]
+            best = (
+                oracle["best_mean_reward"]
+                if oracle
+                else self.truth.best_mean_reward(values[i], cost)
+            )
             self.regret[i] += best - self.truth.mean_return(w[0], values[i], cost)
             self.rewards[i].append(float(returns[i]))
             self.regrets[i].append(float(self.regret[i]))
@@ -160,7 +185,7 @@ class Runs:
                 self.env.state[games], axis=0, return_index=True, return_inverse=True
             )
             distinct = self.source.q(self.obs[games[first]], layouts)
-            q = skills.compose(distinct[:, copies.ravel()], weights[:, games], self.source.tau)
+            q = self.compose(distinct[:, copies.ravel()], weights[:, games], self.source.tau)
             actions[games] = self._act(q, games)
             for i in recorded:
                 if going[i]:
@@ -175,9 +200,9 @@ class Runs:
         return collected, steps
 
     def _act(self, q: np.ndarray, games: np.ndarray) -> np.ndarray:
-        if self.policy == "greedy":
+        if self.play.policy == "greedy":
             return q.argmax(axis=1)
-        logits = (q - q.max(axis=1, keepdims=True)) / self.source.tau
+        logits = (q - q.max(axis=1, keepdims=True)) / self.truth.policy_tau
         p = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
         return np.array(
             [self.action_rngs[g].choice(q.shape[1], p=row) for g, row in zip(games, p, strict=True)]
@@ -186,7 +211,7 @@ class Runs:
     def _log_value_maps(self, recorded: list[int], weights: np.ndarray) -> None:
         layouts, copies = np.unique(self.env.state[recorded], axis=0, return_inverse=True)
         maps = self.source.maps(layouts)[:, copies.ravel()]  # [n_skills, L, 58, 5]
-        composed = skills.compose(maps, weights[:, recorded], self.source.tau)
+        composed = self.compose(maps, weights[:, recorded], self.source.tau)
         for j, i in enumerate(recorded):
             named = {name: maps[k, j].max(axis=-1) for k, name in enumerate(self.source.names)}
             self.recordings[i].value_maps({**named, "composed": composed[j].max(axis=-1)})
@@ -195,8 +220,9 @@ class Runs:
         recording, bandit = self.recordings[i], self.bandits[i]
         rewards = self.rewards[i]
         estimate = bandit.best_weight(x)
+        mean_weight = self.weight_sums[:, i] / (self.t + 1)
         recording.iteration(
-            w, rewards[-1], float(np.mean(rewards)), float(self.regret[i]), estimate
+            w, rewards[-1], float(np.mean(rewards)), float(self.regret[i]), estimate, mean_weight
         )
         if not self.batched:  # batched: the arm counts at each flush
             self._log_arms(i)
@@ -244,6 +270,7 @@ class Runs:
                     "action_rng": self.action_rngs[i].bit_generator.state,
                     "env_rng": env_rngs[i],
                     "rewards": self.rewards[i],
+                    "weight_sums": self.weight_sums[:, i].tolist(),
                     "regrets": self.regrets[i],
                     "recorded_steps": recording.step if recording else 0,
                 }
@@ -266,6 +293,7 @@ class Runs:
                 self.recordings[i].at(self.t - 1)
         self.env.set_rng_states([run["env_rng"] for run in runs])
         self.rewards = [list(run["rewards"]) for run in runs]
+        self.weight_sums = np.array([run["weight_sums"] for run in runs], dtype=np.float64).T
         self.regrets = [list(run["regrets"]) for run in runs]
         self.regret = np.array([r[-1] if r else 0.0 for r in self.regrets], dtype=np.float64)
 
@@ -286,7 +314,9 @@ class Runs:
             regret_first=first,
             regret_last=last,
             estimate=None if preference.contextual else float(self.bandits[i].best_weight()[0]),
+            mean_weight=None if preference.contextual else float(self.weight_sums[0, i] / self.t),
             best_weight=self.configs[i].get("oracle", {}).get("best_weight"),
+            best_interval=interval(self.configs[i]),
             replicates=replicate_settings(self.configs[i]),
         )
 

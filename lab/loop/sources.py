@@ -10,6 +10,7 @@ maps (Q at every free cell) decide a whole episode exactly; `lab.loop.truth` rel
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Protocol
 
@@ -111,12 +112,18 @@ class OracleSkills:
         return {"source": "oracle", "tau": self.tau}
 
 
-def load_source(spec: str) -> SkillSource:
-    """`shipped`, `oracle` (at the shipped skills' tau) or a library directory."""
+def load_source(spec: str, tau: float | None = None) -> SkillSource:
+    """`shipped`, `oracle` or a library directory. The oracle's skills are at `tau` (default:
+    the shipped skills' tau); learned skills have the tau they were trained at, which `tau`,
+    if given, must be."""
     if spec == "oracle":
-        return OracleSkills(SKILLS, tau=skills.load(SKILLS[0]).tau)
-    if spec == "shipped":
-        return DQNSkills(SKILLS)
-    if not Path(spec).is_dir():
+        return OracleSkills(SKILLS, tau=skills.load(SKILLS[0]).tau if tau is None else tau)
+    if spec != "shipped" and not Path(spec).is_dir():
         raise ValueError(f"--skills must be shipped, oracle or a skill directory; got {spec!r}")
-    return DQNSkills(SKILLS, library=spec)
+    source = DQNSkills(SKILLS, library=None if spec == "shipped" else spec)
+    if tau is not None and not math.isclose(source.tau, tau):
+        raise ValueError(
+            f"the {spec} skills were trained at tau {source.tau:g}, not --tau {tau:g}: use "
+            f"--skills oracle --tau {tau:g}, or skills trained at it (lab train --tau {tau:g})"
+        )
+    return source

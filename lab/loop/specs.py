@@ -30,7 +30,8 @@ class RunSpec:
     @property
     def name(self) -> str:
         settings = "".join(f"-{k}{value_text(v)}" for k, v in sorted(self.params.items()))
-        return f"{self.bandit}{settings}-{self.preset}-seed{self.seed}"
+        preset = self.preset.replace(":", "-").replace(",", "-").replace("=", "")
+        return f"{self.bandit}{settings}-{preset}-seed{self.seed}"
 
 
 def value_text(value: Any) -> str:

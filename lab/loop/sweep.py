@@ -22,7 +22,7 @@ import lab
 import skills
 from lab.loop.results import RunResult
 from lab.loop.runs import Runs
-from lab.loop.sources import load_source
+from lab.loop.sources import SkillSource
 from lab.loop.specs import RunSpec
 from lab.loop.truth import Truth
 
@@ -30,13 +30,15 @@ from lab.loop.truth import Truth
 class GroupSettings(Protocol):
     """What a group's runs are made with (the settings of `lab sweep`)."""
 
-    skills: str
     iterations: int
     frames_every: int
     checkpoint_every: int
     max_steps: int
-    truth_layouts: int
     threads: int
+
+    def open_source(self) -> SkillSource: ...
+
+    def open_truth(self, source: SkillSource, say: Callable[[str], None]) -> Truth: ...
 
 
 @dataclass(frozen=True)
@@ -105,8 +107,8 @@ def run_group(
     state = saved_state(group)
     done = state is not None and state["t"] >= settings.iterations  # its recordings are whole
     with skills.use_threads(settings.threads):
-        source = load_source(settings.skills)
-        truth = Truth(source, settings.truth_layouts, settings.max_steps, say)
+        source = settings.open_source()
+        truth = settings.open_truth(source, say)
         every = settings.frames_every
         runs = Runs(
             list(group.specs),

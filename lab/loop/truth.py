@@ -1,32 +1,222 @@
-"""The truth about the skills a run composes: mu(w), the exact expected return of weight w.
+"""The truth about the skills a run composes: mu(w), the exact expected return of weight w, for
+the policy the run actually plays, with its standard error and the weights tied for best.
 
-`Truth` takes the value maps of `n_layouts` fixed random layouts once (`SkillSource.maps`), and
-for any weight w plays the composed greedy policy on all of them exactly
-(`lab.oracle.greedy_returns`), which gives the probability of collecting each object and the
-mean episode length. The expected return under any object values v is then linear in v:
+`Truth` takes the value maps of `n_layouts` fixed random layouts once (`SkillSource.maps`,
+cached on disk), and for any weight w of the first skill composes them by the run's rule
+(Eq. 9, or the original code's max-weighted rule) and plays the composed policy on every layout
+exactly: the greedy policy step by step (`lab.oracle.greedy_returns`), the Boltzmann policy as
+an absorbing Markov chain (`lab.oracle.boltzmann_outcomes`). Each layout l gives the
+probability P_l(o) of collecting each object and the expected episode length E_l[steps]; the
+expected return under any object values v and step cost c is then linear in v:
 
-    mu(w; v) = sum_o P_w(o) (v(o) + c) - c E_w[steps]
+    r_l(w; v) = sum_o P_l(o) (v(o) + c) - c E_l[steps],    mu(w; v) = mean over layouts of r_l
 
-so a context's mu(w, x) costs one dot product once P_w is known.
+so a context's mu(w, x) costs one dot product once the outcomes are known. The layouts are a
+sample: `standard_errors` gives mu's standard error over them, and `best` the weights whose
+mu is within one standard error of the best one's (of the paired difference, layout by layout),
+as an interval with its midpoint: on a plateau the best weight is that interval, not argmax.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import time
 from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
 import skills
 from lab.env.game import N_OBJECTS, random_layouts
 from lab.loop.sources import SkillSource
-from lab.oracle.exact import greedy_returns
+from lab.oracle.exact import boltzmann_outcomes, greedy_returns
+from skills.compose import check_tau
 
 GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
 """The weights w of the first skill at which the truth is tabulated: 0, 0.01, ..., 1."""
 TRUTH_SEED = 2026
-WEIGHTS_AT_ONCE = 8
-"""Weights `Truth.prepare` plays in one batched pass."""
+LAYOUTS = 15_000
+"""The default number of layouts: mu's standard error is then <= 0.002 (0.0019 under the paper
+preset, whose returns have a standard deviation of 0.238 over layouts)."""
+LAYOUTS_AT_ONCE = 2048
+"""Layouts composed and played in one batch (bounds the memory of the start-up)."""
+POLICIES = ("greedy", "boltzmann")
+CACHE_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Play:
+    """How the composed agent acts, which its truth follows: greedy on the composed Q, or its
+    Boltzmann policy at `tau` (None: the skills' tau), composed by `rule`."""
+
+    policy: str = "greedy"
+    tau: float | None = None
+    rule: str = "eq9"
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"unknown policy {self.policy!r}; policies: {', '.join(POLICIES)}")
+        if self.tau is not None:
+            check_tau(self.tau)
+            if self.policy != "boltzmann":
+                raise ValueError(f"a policy tau ({self.tau}) is for the boltzmann policy only")
+        skills.composition(self.rule)
+
+
+GREEDY = Play()
+"""The default: greedy on Eq. 9."""
+
+
+def cache_directory() -> Path:
+    """Where truths are kept between runs: $XDG_CACHE_HOME (or ~/.cache)/composition-lab."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "composition-lab" / "truth"
+
+
+@dataclass(frozen=True)
+class BestWeights:
+    """The weights tied for best: every w on `GRID` whose mu is within one standard error (of
+    the paired difference) of the best's, as the interval [low, high] they span."""
+
+    low: float
+    high: float
+    mean_reward: float
+    """mu at the best weight of the grid"""
+    standard_error: float
+    """mu's standard error there, over the truth's layouts"""
+
+    @property
+    def midpoint(self) -> float:
+        return round((self.low + self.high) / 2, 4)
+
+
+class Truth:
+    """mu(w) of the composed policy for two skills, over `n_layouts` fixed random layouts; see
+    the module docstring. `say` hears a line about the start-up's long part (the value maps,
+    a minute or two with learned skills the first time, then read from `cache`)."""
+
+    def __init__(
+        self,
+        source: SkillSource,
+        n_layouts: int = LAYOUTS,
+        max_steps: int = 1000,
+        play: Play = GREEDY,
+        say: Callable[[str], None] = lambda line: None,
+        cache: Path | None = None,
+    ) -> None:
+        if len(source.names) != 2:
+            raise ValueError(f"runs compose two skills, got {len(source.names)}: {source.names}")
+        self.layouts = random_layouts(np.random.default_rng(TRUTH_SEED), n_layouts)
+        self.tau, self.max_steps, self.play = source.tau, max_steps, play
+        self.policy_tau = play.tau if play.tau is not None else source.tau
+        self._rule = skills.composition(play.rule)
+        key = {"source": source.describe(), "names": source.names, "layouts": n_layouts}
+        self._cache = Cache(cache, key) if cache is not None else None
+        start = time.monotonic()
+        self.maps = self._cache.load("maps") if self._cache else None
+        if self.maps is None:
+            say(f"the oracle's truth: value maps of {n_layouts} layouts ...")
+            self.maps = source.maps(self.layouts)
+            if self._cache:
+                self._cache.save("maps", self.maps)
+        say(f"the oracle's truth: ready in {time.monotonic() - start:.1f} s")
+        self._means: dict[float, np.ndarray] = {}
+        self._grid: np.ndarray | None = None  # [len(GRID), layouts, 7] float32
+        self._grid_means: np.ndarray | None = None  # [len(GRID), 7]
+
+    def per_layout(self, w: float) -> np.ndarray:
+        """Each layout's outcome at weight w [layouts, 7]: P(collect o) for the six objects,
+        then E[steps], of the composed policy the run plays."""
+        out = np.zeros((len(self.layouts), N_OBJECTS + 1))
+        for start in range(0, len(self.layouts), LAYOUTS_AT_ONCE):
+            part = slice(start, start + LAYOUTS_AT_ONCE)
+            q = self._rule(self.maps[:, part], [w, 1.0 - w], self.tau)
+            if self.play.policy == "greedy":
+                zeros = np.zeros(N_OBJECTS)
+                _, steps, got = greedy_returns(
+                    q, self.layouts[part], zeros, max_steps=self.max_steps
+                )
+                picked = got >= 0
+                out[part][np.flatnonzero(picked), got[picked]] = 1.0
+                out[part, N_OBJECTS] = steps
+            else:
+                shares, steps = boltzmann_outcomes(q, self.layouts[part], self.policy_tau)
+                out[part, :N_OBJECTS], out[part, N_OBJECTS] = shares, steps
+        return out
+
+    def prepare(self, weights: Iterable[float]) -> None:
+        """Play every weight not seen yet on all layouts."""
+        for w in sorted({weight_key(w) for w in weights} - self._means.keys()):
+            self._means[w] = self.per_layout(w).mean(axis=0)
+
+    def outcomes(self, w: float) -> tuple[np.ndarray, float]:
+        """P(collect object o) [6] and E[steps] of the composed policy at weight w."""
+        key = weight_key(w)
+        if key not in self._means:
+            self.prepare([key])
+        means = self._means[key]
+        return means[:N_OBJECTS], float(means[N_OBJECTS])
+
+    def mean_return(self, w: float, values: np.ndarray, step_cost: float) -> float:
+        shares, steps = self.outcomes(w)
+        return float(shares @ (values + step_cost) - step_cost * steps)
+
+    def _tabulated(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every weight of `GRID`: its outcomes' means [len(GRID), 7] (float64) and each
+        layout's [len(GRID), layouts, 7] (float32: standard errors and ties need no more).
+        Computed once, kept in the cache."""
+        if self._grid is None:
+            play = json.dumps([asdict(self.play), self.max_steps]).encode()
+            name = "grid-" + hashlib.sha256(play).hexdigest()[:16]
+            means = self._cache.load(f"{name}-means") if self._cache else None
+            grid = self._cache.load(f"{name}-layouts") if self._cache else None
+            if means is None or grid is None:
+                means = np.zeros((len(GRID), N_OBJECTS + 1))
+                grid = np.zeros((len(GRID), len(self.layouts), N_OBJECTS + 1), dtype=np.float32)
+                for k, w in enumerate(GRID):
+                    per_layout = self.per_layout(w)
+                    means[k], grid[k] = per_layout.mean(axis=0), per_layout
+                if self._cache:
+                    self._cache.save(f"{name}-layouts", grid)
+                    self._cache.save(f"{name}-means", means)
+            self._grid_means, self._grid = means, grid
+            self._means.update((weight_key(w), m) for w, m in zip(GRID, means, strict=True))
+        return self._grid_means, self._grid
+
+    @staticmethod
+    def _costs(values: np.ndarray, step_cost: float) -> np.ndarray:
+        """u with r = outcomes . u: each object's value plus the step cost, then -step cost."""
+        return np.append(np.asarray(values, dtype=np.float64) + step_cost, -step_cost)
+
+    def curve(self, values: np.ndarray, step_cost: float) -> np.ndarray:
+        """mu at every weight of `GRID`: one product with the tabulated outcomes."""
+        means, _ = self._tabulated()
+        return means @ self._costs(values, step_cost)
+
+    def standard_errors(self, values: np.ndarray, step_cost: float) -> np.ndarray:
+        """mu's standard error over the layouts at every weight of `GRID`."""
+        _, grid = self._tabulated()
+        returns = grid @ self._costs(values, step_cost).astype(np.float32)
+        return returns.std(axis=1, ddof=1) / np.sqrt(returns.shape[1])
+
+    def best_mean_reward(self, values: np.ndarray, step_cost: float) -> float:
+        """The best mu on `GRID` (what regret is counted against)."""
+        return float(self.curve(values, step_cost).max())
+
+    def best(self, values: np.ndarray, step_cost: float) -> BestWeights:
+        """The weights tied for best (see `BestWeights`)."""
+        mu = self.curve(values, step_cost)
+        _, grid = self._tabulated()
+        returns = grid @ self._costs(values, step_cost).astype(np.float32)
+        top = int(mu.argmax())
+        behind = returns[top] - returns  # [weights, layouts]: the best's lead, layout by layout
+        se = behind.std(axis=1, ddof=1) / np.sqrt(returns.shape[1])
+        tied = GRID[mu.max() - mu <= se + 1e-12]
+        level_se = returns[top].std(ddof=1) / np.sqrt(returns.shape[1])
+        return BestWeights(float(tied.min()), float(tied.max()), float(mu[top]), float(level_se))
 
 
 def weight_key(w: float) -> float:
@@ -34,72 +224,27 @@ def weight_key(w: float) -> float:
     return round(float(w), 12)
 
 
-class Truth:
-    """mu(w) for two skills, exactly, over `n_layouts` fixed random layouts; see the module doc.
+class Cache:
+    """Arrays kept on disk under a key (the skills, their hashes and the settings): written to a
+    temporary and renamed, and read back only if whole."""
 
-    `say` hears a line when the value maps are computed, the start-up's long part (several
-    seconds with learned skills).
-    """
+    def __init__(self, directory: Path, key: dict) -> None:
+        digest = hashlib.sha256(
+            json.dumps({**key, "format": CACHE_FORMAT, "seed": TRUTH_SEED}, sort_keys=True).encode()
+        ).hexdigest()[:24]
+        self.directory = Path(directory) / digest
 
-    def __init__(
-        self,
-        source: SkillSource,
-        n_layouts: int = 1000,
-        max_steps: int = 1000,
-        say: Callable[[str], None] = lambda line: None,
-    ) -> None:
-        if len(source.names) != 2:
-            raise ValueError(f"runs compose two skills, got {len(source.names)}: {source.names}")
-        self.layouts = random_layouts(np.random.default_rng(TRUTH_SEED), n_layouts)
-        say(f"the oracle's truth: value maps of {n_layouts} layouts ...")
-        start = time.monotonic()
-        self.maps = source.maps(self.layouts)
-        say(f"the oracle's truth: ready in {time.monotonic() - start:.1f} s")
-        self.tau, self.max_steps = source.tau, max_steps
-        self._outcomes: dict[float, tuple[np.ndarray, float]] = {}
-        self._grid: tuple[np.ndarray, np.ndarray] | None = None
+    def load(self, name: str) -> np.ndarray | None:
+        try:
+            return np.load(self.directory / f"{name}.npy", allow_pickle=False)
+        except (OSError, ValueError):
+            return None
 
-    def outcomes(self, w: float) -> tuple[np.ndarray, float]:
-        """P(collect object o) [6] and E[steps] of the composed greedy policy at weight w."""
-        key = weight_key(w)
-        if key not in self._outcomes:
-            self.prepare([key])
-        return self._outcomes[key]
-
-    def prepare(self, weights: Iterable[float]) -> None:
-        """Play every weight not seen yet on all layouts, WEIGHTS_AT_ONCE weights a batched
-        pass (all of `GRID` at once would hold 101 composed Q tables: 230 MB for 1,000
-        layouts)."""
-        new = sorted({weight_key(w) for w in weights} - self._outcomes.keys())
-        n = len(self.layouts)
-        for start in range(0, len(new), WEIGHTS_AT_ONCE):
-            chunk = new[start : start + WEIGHTS_AT_ONCE]
-            q = np.concatenate([skills.compose(self.maps, [w, 1.0 - w], self.tau) for w in chunk])
-            _, steps, collected = greedy_returns(
-                q,
-                np.tile(self.layouts, (len(chunk), 1)),
-                np.zeros(N_OBJECTS),
-                max_steps=self.max_steps,
-            )
-            for k, w in enumerate(chunk):
-                got, took = collected[k * n : (k + 1) * n], steps[k * n : (k + 1) * n]
-                share = np.bincount(got[got >= 0], minlength=N_OBJECTS) / n
-                self._outcomes[w] = share, float(took.mean())
-
-    def mean_return(self, w: float, values: np.ndarray, step_cost: float) -> float:
-        share, steps = self.outcomes(w)
-        return float(share @ (values + step_cost) - step_cost * steps)
-
-    def curve(self, values: np.ndarray, step_cost: float) -> np.ndarray:
-        """mu at every weight of `GRID`: one product with the tabulated outcomes."""
-        if self._grid is None:
-            self.prepare(GRID)
-            table = [self._outcomes[weight_key(w)] for w in GRID]
-            self._grid = np.stack([share for share, _ in table]), np.array([s for _, s in table])
-        shares, steps = self._grid
-        return shares @ (np.asarray(values) + step_cost) - step_cost * steps
-
-    def best(self, values: np.ndarray, step_cost: float) -> tuple[float, float]:
-        """The best weight on `GRID` and its expected return."""
-        mu = self.curve(values, step_cost)
-        return float(GRID[mu.argmax()]), float(mu.max())
+    def save(self, name: str, array: np.ndarray) -> None:
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            partial = self.directory / f"{name}.partial.npy"
+            np.save(partial, array, allow_pickle=False)
+            os.replace(partial, self.directory / f"{name}.npy")
+        except OSError:
+            pass  # no cache: the next start-up computes it again

@@ -53,10 +53,13 @@ def q_maps(q: QFunction, layouts: np.ndarray, batch: int = 256) -> np.ndarray:
     """The Q-values [L, 58, 5] of every free cell of each layout, as `q` sees them: frames
     drawn `batch` at a time (a thousand layouts' 58,000 frames at once would take 1.2 GB)."""
     states = cell_states(layouts)
-    values = [
-        np.asarray(q(draw_layouts(states[i : i + batch]))) for i in range(0, len(states), batch)
-    ]
-    return np.concatenate(values).reshape(len(layouts), N_FREE, -1)
+    out = None
+    for i in range(0, len(states), batch):
+        values = np.asarray(q(draw_layouts(states[i : i + batch])))
+        if out is None:  # written in place: a batch's result kept alive would pin its heap
+            out = np.empty((len(states), *values.shape[1:]), dtype=values.dtype)
+        out[i : i + batch] = values
+    return out.reshape(len(layouts), N_FREE, -1)
 
 
 def evaluate_skill(

@@ -187,3 +187,45 @@ def greedy_returns(
             break
         here = NEXT_FREE[here, action]
     return episode_returns(values, collected, steps, step_cost), steps, collected
+
+
+def boltzmann_outcomes(
+    q: np.ndarray, layouts: np.ndarray, tau: float, chunk: int = 256
+) -> tuple[np.ndarray, np.ndarray]:
+    """The Boltzmann policy of `q` [L, 58, 5] at temperature `tau`, pi(a|s) proportional to
+    exp(Q(s, a) / tau), from each layout's agent cell, solved exactly as an absorbing Markov
+    chain (no sampling): returns the probability of collecting each object [L, 6] and the
+    expected number of steps [L] (the pickup's included).
+
+    The 58 cells are the transient states; a move goes to its next cell, a pickup on an empty
+    cell stays, a pickup on an object's cell is absorbed there. With T the transient part of
+    the chain and y = e_start (I - T)^-1 the expected visits to each cell, E[steps] = sum(y)
+    and P(object k) = y . pickup-probability at k's cell. The step limit is not applied: an
+    episode that would run past it (probability e^(-steps / E[steps]), negligible where
+    E[steps] is a few dozen) is scored as if it went on.
+    """
+    layouts = np.atleast_2d(layouts)
+    objects = _object_free_cells(layouts)
+    n = len(layouts)
+    shares, steps = np.zeros((n, N_OBJECTS)), np.zeros(n)
+    cells = np.arange(N_FREE)
+    for start in range(0, n, chunk):
+        part = slice(start, min(start + chunk, n))
+        m = part.stop - part.start
+        z = q[part] / tau
+        pi = np.exp(z - z.max(axis=-1, keepdims=True))
+        pi /= pi.sum(axis=-1, keepdims=True)  # [m, 58, 5]
+        on = np.zeros((m, N_FREE, N_OBJECTS), dtype=bool)  # on[l, cell, k]: object k there
+        on[np.arange(m)[:, None], objects[part], np.arange(N_OBJECTS)] = True
+        absorbed = pi[..., PICKUP, None] * on  # [m, 58, 6]
+        moves = np.zeros((m, N_FREE, N_FREE))
+        for action in range(N_ACTIONS):
+            stay = ~on.any(axis=-1) if action == PICKUP else np.ones((m, N_FREE), dtype=bool)
+            np.add.at(moves, (slice(None), cells, NEXT_FREE[:, action]), pi[..., action] * stay)
+        here = FREE_INDEX[layouts[part, 0]]
+        visits = np.linalg.solve(
+            np.swapaxes(np.eye(N_FREE) - moves, 1, 2), np.eye(N_FREE)[here][..., None]
+        )[..., 0]  # [m, 58]: expected visits from the start cell
+        steps[part] = visits.sum(axis=1)
+        shares[part] = np.einsum("ls,lsk->lk", visits, absorbed)
+    return shares, steps

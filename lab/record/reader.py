@@ -29,6 +29,7 @@ ENTITIES = [
     "/bandit/mean_reward",
     "/bandit/regret",
     "/bandit/estimate/**",
+    "/bandit/mean_weight/**",
     "/bandit/arms",
 ]
 """What `read_run` reads of a recording."""
@@ -107,6 +108,8 @@ class RecordedRun:
     """cumulative regret against the oracle's best"""
     estimate: np.ndarray
     """the bandit's best-weight estimate of the first skill, w (NaN where not recorded)"""
+    mean_weight: np.ndarray
+    """the mean of the first skill's weights chosen so far (NaN where not recorded)"""
     arm_counts: np.ndarray | None
     """the last recorded arm-selection counts (finite and contextual bandits), else None"""
 
@@ -143,9 +146,11 @@ def read_run(path: str | Path) -> RecordedRun:
     if len(iteration) == 0:
         raise ValueError(f"{path}: no iterations recorded (stopped at 0/{config['iterations']})")
     reward, mean_reward, regret = (on(iteration, *series) for series in required)
-    estimate = on(iteration, *scalars(batches[f"/bandit/estimate/{config['skills'][0]}"]))
+    first = config["skills"][0]
+    estimate = on(iteration, *scalars(batches[f"/bandit/estimate/{first}"]))
+    mean_weight = on(iteration, *scalars(batches[f"/bandit/mean_weight/{first}"]))
     return RecordedRun(
-        path, config, iteration, reward, mean_reward, regret, estimate, arms(batches)
+        path, config, iteration, reward, mean_reward, regret, estimate, mean_weight, arms(batches)
     )
 
 

@@ -12,7 +12,10 @@ episodes). Entities:
     /bandit/reward            Scalars: R_t, the episode's return under the preference
     /bandit/mean_reward       Scalars: the running mean of R_1..R_t
     /bandit/regret            Scalars: cumulative regret, sum_s mu*(x_s) - mu(w_s, x_s)
-    /bandit/estimate/<skill>  Scalars: the bandit's current best-weight estimate
+    /bandit/estimate/<skill>  Scalars: the bandit's current best-weight estimate (HOO and
+                              Zooming: the end of the most-played path)
+    /bandit/mean_weight/<skill> Scalars: the mean of the weights chosen so far (the paper's
+                              estimate of the best weight)
     /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits), at
                               abscissa w, each arm's first weight (a sweep: at each checkpoint)
     /bandit/context           BarChart: the context x_t (contextual presets), on iterations that
@@ -110,7 +113,7 @@ class RunRecording:
         self.stream = rr.RecordingStream(
             APP_ID, recording_id=config["name"], batcher_config=batcher
         )
-        contextual = config["preset"].endswith("contextual")
+        contextual = bool(config.get("contextual"))
         # A resumed file is rewritten beside itself, then renamed over the old one: a kill
         # meanwhile leaves the old file whole (the stream goes on writing to the renamed file).
         target = self.path.with_name(self.path.name + ".partial") if resumed else self.path
@@ -162,10 +165,15 @@ class RunRecording:
         mean_reward: float,
         regret: float,
         estimate: np.ndarray,
+        mean_weight: np.ndarray | None = None,
     ) -> None:
-        for name, w, e in zip(self.skills, weights, estimate, strict=True):
+        """One iteration's scalars; `mean_weight`, the mean of the weights chosen so far (the
+        paper's best-weight estimate), where given."""
+        for k, (name, w, e) in enumerate(zip(self.skills, weights, estimate, strict=True)):
             self._scalar(f"/bandit/weight/{name}", float(w))
             self._scalar(f"/bandit/estimate/{name}", float(e))
+            if mean_weight is not None:
+                self._scalar(f"/bandit/mean_weight/{name}", float(mean_weight[k]))
         self._scalar("/bandit/reward", reward)
         self._scalar("/bandit/mean_reward", mean_reward)
         self._scalar("/bandit/regret", regret)

@@ -23,7 +23,14 @@ from lab.loop.specs import params_text, tunable
 T = TypeVar("T")
 SettingKey = tuple[str, str, str, str]
 """(preset, bandit, params as sorted JSON, what else makes replicates as sorted JSON)."""
-DIGITS = {"mean_reward": 4, "regret": 2, "regret_first": 4, "regret_last": 4, "estimate": 3}
+DIGITS = {
+    "mean_reward": 4,
+    "regret": 2,
+    "regret_first": 4,
+    "regret_last": 4,
+    "estimate": 3,
+    "mean_weight": 3,
+}
 """The decimals each column shows."""
 
 
@@ -194,19 +201,27 @@ def iterations_text(setting: SettingResults) -> str:
     return f"{text} ({'; '.join(stopped)})" if stopped else text
 
 
+def best_text(run: RunResult) -> str:
+    """The oracle's best w: the midpoint, and the interval of the weights tied for best."""
+    if run.best_interval is None:
+        return f"{run.best_weight:.2f}"
+    low, high = run.best_interval
+    return f"{run.best_weight:.2f} [{low:.2f}, {high:.2f}]"
+
+
 HEADER = (
     "| preset | bandit | params | seeds | iterations | final mean reward"
     " | final cumulative regret | regret per iteration, first tenth → last tenth"
-    " | final best-w estimate | oracle best w |"
+    " | final best-w estimate | mean chosen w | oracle best w |"
 )
 
 
 def markdown_table(settings: list[SettingResults]) -> list[str]:
     """The table's lines, then each bandit's best setting."""
-    lines = [HEADER, "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [HEADER, "|---" * HEADER.count(" | ") + "|---|"]
     names = varying(settings)
     for s in settings:
-        weights = sorted({run.best_weight for run in s.runs if run.best_weight is not None})
+        weights = sorted({best_text(run) for run in s.runs if run.best_weight is not None})
         cells = [
             s.preset,
             s.bandit,
@@ -217,7 +232,8 @@ def markdown_table(settings: list[SettingResults]) -> list[str]:
             s.cell("regret"),
             f"{s.cell('regret_first')} → {s.cell('regret_last')}",
             s.cell("estimate"),
-            ", ".join(f"{w:.2f}" for w in weights) or "—",
+            s.cell("mean_weight"),
+            ", ".join(weights) or "—",
         ]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     lines += ["", "Best setting of each bandit (highest final mean reward):", ""]
