@@ -55,7 +55,13 @@ def main(settings: ReportSettings) -> None:
     from lab.loop.results import RunResult
     from lab.record.reader import read_run
     from lab.report.figures import FIGURES, SettingRecordings, write_figures
-    from lab.report.table import SettingResults, best_settings, by_setting, markdown_table
+    from lab.report.table import (
+        WEIGHTS_NOTE,
+        SettingResults,
+        best_settings,
+        by_setting,
+        markdown_table,
+    )
 
     out = Path(settings.out)
     with writing(out):  # one report at a time into a directory
@@ -95,7 +101,7 @@ def main(settings: ReportSettings) -> None:
             "# Bandit runs",
             "",
             f"{len(recorded)} runs in {len(table)} settings. Values are mean ± std across seeds "
-            "(ddof 0) of each run's last recorded iteration; w is the first skill's weight.",
+            f"(ddof 0) of each run's last recorded iteration. {WEIGHTS_NOTE}",
             "",
             *markdown_table(table),
         ]

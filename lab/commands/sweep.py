@@ -159,7 +159,7 @@ def main(settings: SweepSettings) -> None:
 
 def write_results(settings: SweepSettings, results: list) -> None:
     """results.json and results.md, written whole or not at all; the table printed."""
-    from lab.report.table import markdown_table, settings_of
+    from lab.report.table import WEIGHTS_NOTE, markdown_table, settings_of
 
     out = settings.directory
     rows = [s.as_json() for s in settings_of(results)]
@@ -171,8 +171,7 @@ def write_results(settings: SweepSettings, results: list) -> None:
         f"# Sweep: preset {settings.preset}, skills {settings.skills}",
         "",
         f"{len(table)} settings x seeds {seeds}, {settings.iterations} iterations each. Values "
-        "are mean ± std across seeds (ddof 0) of each run's last iteration; w is the first "
-        "skill's weight.",
+        f"are mean ± std across seeds (ddof 0) of each run's last iteration. {WEIGHTS_NOTE}",
         "",
         *markdown_table(table),
     ]

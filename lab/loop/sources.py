@@ -20,6 +20,7 @@ import skills
 from lab.env.game import FREE_INDEX, task_rewards
 from lab.oracle.evaluate import q_maps
 from lab.oracle.exact import soft_value_iteration
+from skills.compose import check_tau
 
 SKILLS = ("purple_circle", "beige_square")
 """The skills runs compose, in the order of their weights."""
@@ -82,7 +83,7 @@ class OracleSkills:
     """The exact soft Q of each skill's task, at the shipped skills' tau unless told otherwise."""
 
     def __init__(self, names: tuple[str, ...], tau: float) -> None:
-        self.names, self.tau = tuple(names), tau
+        self.names, self.tau = tuple(names), check_tau(tau)
         self._rewards = np.stack([task_rewards(name) for name in names])
         self._cache: dict[bytes, np.ndarray] = {}
 

@@ -39,8 +39,9 @@ GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
 """The weights w of the first skill at which the truth is tabulated: 0, 0.01, ..., 1."""
 TRUTH_SEED = 2026
 LAYOUTS = 15_000
-"""The default number of layouts: mu's standard error is then <= 0.002 (0.0019 under the paper
-preset, whose returns have a standard deviation of 0.238 over layouts)."""
+"""The default number of layouts: mu's standard error is then <= 0.002 at every w strictly
+between 0 and 1 (0.0019 under the paper preset, whose returns have a standard deviation of
+0.238 over layouts; 0.0024 at w = 0 or 1, where the agent seeks one goal only)."""
 LAYOUTS_AT_ONCE = 2048
 """Layouts composed and played in one batch (bounds the memory of the start-up)."""
 POLICIES = ("greedy", "boltzmann")

@@ -16,6 +16,9 @@ episodes). Entities:
                               Zooming: the end of the most-played path)
     /bandit/mean_weight/<skill> Scalars: the mean of the weights chosen so far (the paper's
                               estimate of the best weight)
+    /oracle/best_weight/{low,midpoint,high}  Scalars: the weights of the first skill tied for
+                              best (within a standard error), logged with each iteration so that
+                              they draw as lines beside the estimates (context-free presets)
     /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits), at
                               abscissa w, each arm's first weight (a sweep: at each checkpoint)
     /bandit/context           BarChart: the context x_t (contextual presets), on iterations that
@@ -53,6 +56,7 @@ from lab.record.palette import shade, value_map_image
 from lab.record.reader import rows_before
 
 APP_ID = "composition-lab"
+GREY = (150, 150, 150)
 
 
 def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blueprint:
@@ -65,6 +69,13 @@ def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blue
         ),
         rrb.TimeSeriesView(origin="/bandit/regret", name="cumulative regret"),
     ]
+    if not contextual:
+        first = skill_names[0]
+        estimates = [f"/bandit/estimate/{first}", f"/bandit/mean_weight/{first}"]
+        view = rrb.TimeSeriesView(
+            contents=[*estimates, "/oracle/best_weight/**"], name=f"best w of {first}"
+        )
+        learning.insert(1, view)
     if bandit == "hoo":
         learning.append(rrb.Spatial2DView(origin="/bandit/hoo", name="HOO tree"))
     elif bandit == "zooming":
@@ -129,8 +140,19 @@ class RunRecording:
             "/bandit/mean_reward": "mean R",
             "/bandit/regret": "regret",
         }
+        for name in self.skills:
+            styles[f"/bandit/estimate/{name}"] = f"bandit's estimate, {name}"
+            styles[f"/bandit/mean_weight/{name}"] = f"mean chosen w, {name}"
         for entity, name in styles.items():
             self.stream.log(entity, rr.SeriesLines(names=name), static=True)
+        low_high = None if contextual else oracle.get("best_interval")
+        self.best_weights = {}
+        if low_high:
+            low, high = low_high
+            self.best_weights = {"low": low, "midpoint": oracle["best_weight"], "high": high}
+            for name, w in self.best_weights.items():
+                line = rr.SeriesLines(names=f"oracle's best w, {name} {w:.2f}", colors=GREY)
+                self.stream.log(f"/oracle/best_weight/{name}", line, static=True)
         if kept:
             rr.send_chunks(kept, recording=self.stream)
         if resumed:
@@ -174,6 +196,8 @@ class RunRecording:
             self._scalar(f"/bandit/estimate/{name}", float(e))
             if mean_weight is not None:
                 self._scalar(f"/bandit/mean_weight/{name}", float(mean_weight[k]))
+        for name, w in self.best_weights.items():
+            self._scalar(f"/oracle/best_weight/{name}", w)
         self._scalar("/bandit/reward", reward)
         self._scalar("/bandit/mean_reward", mean_reward)
         self._scalar("/bandit/regret", regret)

@@ -7,8 +7,10 @@ mean_reward.png   running mean reward of every setting, mean ± std across seeds
                   per bandit and preset: the paper's Figures 5 to 7)
 arms.png          final arm-selection counts of finite and contextual bandits, mean ± std
                   (the paper's Figure 4)
-estimates.png     HOO's and Zooming's best-weight estimate over iterations, mean ± std, with
-                  the oracle's best weight
+estimates.png     HOO's and Zooming's two estimates of the best weight over iterations, mean ±
+                  std: the end of the most-visited path (solid) and the mean of the weights
+                  chosen so far (dashed, the paper's estimator), with the oracle's best
+                  weights (the interval tied for best, shaded, and its midpoint)
 regret.png        cumulative regret, mean ± std across seeds (a panel per bandit and preset)
 """
 
@@ -101,7 +103,7 @@ def write_figures(
     if finite:
         save("arms.png", "Arm selections (final counts)", arm_bars(finite, names))
     if continuous:
-        estimates = curves(continuous, "estimate", "best-w estimate", "best_weight", names=names)
+        estimates = weight_estimates(continuous, names)
         save("estimates.png", "Best-weight estimates of HOO and Zooming", estimates)
     regret = curves(panes, "regret", "cumulative regret", None, names=names)
     save("regret.png", "Cumulative regret", regret)
@@ -134,11 +136,7 @@ def curves(
     figure, axes = panels(len(panes))
     for ax, (title, settings) in zip(axes, panes.items(), strict=True):
         for s in settings:
-            iterations, matrix = s.stacked(series)
-            mean, std = np.nanmean(matrix, axis=0), np.nanstd(matrix, axis=0)
-            label = textwrap.fill(s.legend(named, names), LEGEND_WIDTH)
-            (line,) = ax.plot(iterations, mean, label=label)
-            ax.fill_between(iterations, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            spread(ax, s, series, textwrap.fill(s.legend(named, names), LEGEND_WIDTH))
         lines = {v for s in settings for v in s.oracle(oracle_key)} if oracle_key else set()
         for value in sorted(lines):
             ax.axhline(
@@ -149,6 +147,42 @@ def curves(
                 label=f"oracle's best {value:.3f}",
             )
         ax.set(title=title, xlabel="iteration", ylabel=ylabel)
+        ax.legend(fontsize="small")
+    return figure
+
+
+def spread(ax: Axes, s: SettingRecordings, series: str, label: str, **style: object) -> str:
+    """Plot a setting's series, mean ± std across seeds; the colour it was drawn in."""
+    iterations, matrix = s.stacked(series)
+    mean, std = np.nanmean(matrix, axis=0), np.nanstd(matrix, axis=0)
+    (line,) = ax.plot(iterations, mean, label=label, **style)
+    ax.fill_between(iterations, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    return line.get_color()
+
+
+def weight_estimates(panes: dict[str, list[SettingRecordings]], names: tuple[str, ...]) -> Figure:
+    """A panel per continuous bandit: both estimates of the best w of each setting, and the
+    oracle's interval of weights tied for best with its midpoint."""
+    figure, axes = panels(len(panes))
+    for ax, (title, settings) in zip(axes, panes.items(), strict=True):
+        for s in settings:
+            legend = s.legend(False, names)
+            label = textwrap.fill(f"most-visited path's end · {legend}", LEGEND_WIDTH)
+            colour = spread(ax, s, "estimate", label)
+            if not all(np.isnan(run.mean_weight).all() for run in s.runs):  # older recordings
+                label = "mean of the chosen w (the paper's)"
+                spread(ax, s, "mean_weight", label, color=colour, linestyle="--")
+        intervals = {
+            tuple(run.config["oracle"]["best_interval"])
+            for s in settings
+            for run in s.runs
+            if run.config.get("oracle", {}).get("best_interval")
+        }
+        for low, high in sorted(intervals):
+            ax.axhspan(low, high, color="black", alpha=0.08)
+            label = f"oracle's best w {(low + high) / 2:.2f} [{low:.2f}, {high:.2f}]"
+            ax.axhline((low + high) / 2, color="black", linestyle=":", linewidth=1, label=label)
+        ax.set(title=title, xlabel="iteration", ylabel="best-w estimate", ylim=(-0.02, 1.02))
         ax.legend(fontsize="small")
     return figure
 

@@ -209,10 +209,18 @@ def best_text(run: RunResult) -> str:
     return f"{run.best_weight:.2f} [{low:.2f}, {high:.2f}]"
 
 
+WEIGHTS_NOTE = (
+    "w is the first skill's weight. The oracle's best w is the middle of the weights whose "
+    "expected return is within one standard error of the best's (the interval beside it). The "
+    "bandit's own estimate is its most-played arm, or the end of its most-visited path for HOO "
+    "and Zooming; the mean of the chosen weights is the paper's estimate."
+)
+"""What the table's weight columns mean, said under it by `lab sweep` and `lab report`."""
 HEADER = (
     "| preset | bandit | params | seeds | iterations | final mean reward"
     " | final cumulative regret | regret per iteration, first tenth → last tenth"
-    " | final best-w estimate | mean chosen w | oracle best w |"
+    " | final best-w estimate (the bandit's own) | mean chosen w (the paper's estimate)"
+    " | oracle best w [tied for best] |"
 )
 
 
