@@ -65,11 +65,20 @@ DOCUMENTED_BEST = {  # text: (w*, tie low, tie high), docs/presets.md, 2,000 lay
     "unequal:dv=1": (1.00, 1.00, 1.00),
     "unequal:dv=2": (1.00, 1.00, 1.00),
 }
-DOCUMENTED_SHARES = {  # text: (share of w*(x) in [0.2, 0.8], share at 0 or 1), docs/presets.md
-    "paper-contextual": (0.0100, 0.8260),
-    "paper-contextual:d=5": (0.0075, 0.8430),
-    "contextual-positive": (0.6540, 0.0),
-    "contextual-positive:d=5": (0.6510, 0.0),
+DOCUMENTED_LAB_BEST = {  # text: the lab's (w*, low, high) within 1 SE, docs/presets.md, 2,000
+    "paper": (0.51, 0.24, 0.77),
+    "unequal:dv=0.01": (0.79, 0.76, 0.81),
+    "unequal:dv=0.02": (0.81, 0.76, 0.86),
+    "unequal:dv=0.05": (0.85, 0.80, 0.91),
+    "unequal:dv=0.1": (0.93, 0.87, 0.99),
+    "unequal:dv=0.2": (0.99, 0.99, 0.99),
+    "unequal:dv=1": (1.00, 1.00, 1.00),
+}
+DOCUMENTED_SHARES = {  # text: shares of w*(x) in [0.2, 0.8] (argmax, lab's), at 0 or 1
+    "paper-contextual": (0.0100, 0.0090, 0.8260),
+    "paper-contextual:d=5": (0.0075, 0.0105, 0.8430),
+    "contextual-positive": (0.6540, 0.6050, 0.0),
+    "contextual-positive:d=5": (0.6510, 0.5820, 0.0),
 }
 
 
@@ -82,6 +91,13 @@ def best_of(mu: np.ndarray) -> tuple[float, float, float]:
     return float(GRID[mu.argmax()]), float(tied.min()), float(tied.max())
 
 
+def lab_best(truth: Truth, values: np.ndarray, step_cost: float) -> tuple[float, float, float]:
+    """The lab's best weight (`Truth.best`): the middle of the weights within one standard
+    error of the best, and that interval [low, high]."""
+    best = truth.best(values, step_cost)
+    return best.midpoint, best.low, best.high
+
+
 def contexts(preference: Preference, n: int = CONTEXTS) -> list[np.ndarray]:
     """The first n contexts a run with seed CONTEXT_SEED draws (its generator, as `Runs`)."""
     rng = np.random.default_rng([CONTEXT_SEED, 1])
@@ -91,15 +107,16 @@ def contexts(preference: Preference, n: int = CONTEXTS) -> list[np.ndarray]:
 def contextual_summary(truth: Truth, text: str, n: int = CONTEXTS) -> dict[str, float]:
     """How w*(x) is spread over n contexts of a contextual preset."""
     preference = Preference(text, CONTEXT_SEED)
-    curves = np.stack(
-        [truth.curve(preference.values(x), preference.step_cost) for x in contexts(preference, n)]
-    )
+    xs = contexts(preference, n)
+    curves = np.stack([truth.curve(preference.values(x), preference.step_cost) for x in xs])
     bests = [best_of(mu) for mu in curves]
     w = np.array([b[0] for b in bests])
     low, high = np.array([b[1] for b in bests]), np.array([b[2] for b in bests])
     fixed = int(curves.mean(axis=0).argmax())
+    middles = np.array([lab_best(truth, preference.values(x), preference.step_cost)[0] for x in xs])
     return {
         "interior": float(np.mean((w >= 0.2) & (w <= 0.8))),
+        "middle_interior": float(np.mean((middles >= 0.2) & (middles <= 0.8))),
         "edges": float(np.mean((w == 0) | (w == 1))),
         "near_edges": float(np.mean((w <= 0.05) | (w >= 0.95))),
         "tie_inside": float(np.mean((low >= 0.2) & (high <= 0.8))),
@@ -133,14 +150,21 @@ def measure(layouts: int, n_contexts: int, full: bool) -> None:
     """Print docs/presets.md's tables."""
     truth = Truth(load_source("oracle"), layouts)
     print(f"{layouts} layouts, tau {truth.tau}, greedy Eq. 9; tie: within {TIE} of the best\n")
-    print("| preset | w* | tie interval | mu(w*) | " + " | ".join(f"{w:g}" for w in SHOWN) + " |")
-    print("|---|---:|---|---:|" + "---:|" * len(SHOWN))
+    print(
+        "| preset | w* | tie interval | lab's w* | within 1 SE | mu(w*) ± SE | "
+        + " | ".join(f"{w:g}" for w in SHOWN)
+        + " |"
+    )
+    print("|---|---:|---|---:|---|---:|" + "---:|" * len(SHOWN))
     for text in CONTEXT_FREE:
         preference = Preference(text, 0)
         mu = truth.curve(preference.values(), preference.step_cost)
         w, low, high = best_of(mu)
+        best = truth.best(preference.values(), preference.step_cost)
+        lab = f"{best.midpoint:.2f} | [{best.low:.2f}, {best.high:.2f}]"
+        level = f"{mu.max():.4f} ± {best.standard_error:.4f}"
         shown = " | ".join(f"{mu[round(s * 100)]:.4f}" for s in SHOWN)
-        print(f"| `{text}` | {w:.2f} | [{low:.2f}, {high:.2f}] | {mu.max():.4f} | {shown} |")
+        print(f"| `{text}` | {w:.2f} | [{low:.2f}, {high:.2f}] | {lab} | {level} | {shown} |")
         if full:
             print("    mu on GRID:", np.array2string(mu, precision=5, max_line_width=200))
     print("\n| weights | layouts whose goal changes | d(purple) - d(beige) in those: count |")
@@ -161,16 +185,18 @@ def measure(layouts: int, n_contexts: int, full: bool) -> None:
             last = w
     print(f"\n{n_contexts} contexts of seed {CONTEXT_SEED}\n")
     print(
-        "| preset | w* in [0.2, 0.8] | w* = 0 or 1 | w* <= 0.05 or >= 0.95 | tie inside "
+        "| preset | w* in [0.2, 0.8] | lab's w* in [0.2, 0.8] | w* = 0 or 1 "
+        "| w* <= 0.05 or >= 0.95 | tie inside "
         "[0.2, 0.8] | mean tie width | best fixed w | gain of knowing x | loss at w = 0.5 "
         "| w* in [0,.005) [.005,.2) [.2,.4) [.4,.6) [.6,.8) [.8,.995) [.995,1] |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for text in CONTEXTUAL:
         s = contextual_summary(truth, text, n_contexts)
         histogram = " ".join(f"{h:.3f}" for h in s["histogram"])
         print(
-            f"| `{text}` | {s['interior']:.4f} | {s['edges']:.4f} | {s['near_edges']:.4f} "
+            f"| `{text}` | {s['interior']:.4f} | {s['middle_interior']:.4f} | {s['edges']:.4f} "
+            f"| {s['near_edges']:.4f} "
             f"| {s['tie_inside']:.4f} | {s['tie_width']:.2f} | {s['best_fixed_w']:.2f} "
             f"| {s['context_gain']:.4f} | {s['loss_at_half']:.4f} | {histogram} |"
         )
@@ -400,14 +426,23 @@ def test_context_free_best_weights_are_as_documented(truth: Truth, text: str) ->
     assert (low, high) == pytest.approx((doc_low, doc_high), abs=0.015)
 
 
+@pytest.mark.parametrize("text", DOCUMENTED_LAB_BEST)
+def test_the_labs_best_weights_are_as_documented(truth: Truth, text: str) -> None:
+    p = Preference(text, 0)
+    w, low, high = lab_best(truth, p.values(), p.step_cost)
+    assert (w, low, high) == pytest.approx(DOCUMENTED_LAB_BEST[text], abs=0.015)
+
+
 @pytest.mark.parametrize("text", CONTEXTUAL)
 def test_contextual_shares_are_as_documented(truth: Truth, text: str) -> None:
     summary = contextual_summary(truth, text, CONTEXTS)
-    interior, edges = DOCUMENTED_SHARES[text]
+    interior, middle_interior, edges = DOCUMENTED_SHARES[text]
     assert summary["interior"] == pytest.approx(interior, abs=0.01)
+    assert summary["middle_interior"] == pytest.approx(middle_interior, abs=0.01)
     assert summary["edges"] == pytest.approx(edges, abs=0.01)
     if text.startswith("contextual-positive"):
-        assert summary["interior"] >= 0.5  # the goal: w*(x) inside [0.2, 0.8] in most contexts
+        # the goal: w*(x) inside [0.2, 0.8] in most contexts, by either definition
+        assert min(summary["interior"], summary["middle_interior"]) >= 0.5
 
 
 if __name__ == "__main__":

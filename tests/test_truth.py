@@ -162,3 +162,41 @@ def test_the_command_line_offers_what_the_truth_and_skills_take() -> None:
 def test_a_bad_play_is_refused_naming_it(bad, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         bad()
+
+
+class AllCellsAtOnce:
+    """The shipped skills, their value maps computed for all 58 cells of a layout at once."""
+
+    per_cell = False
+
+    def __init__(self) -> None:
+        self.skills = load_source("shipped")
+        self.names, self.tau = self.skills.names, self.skills.tau
+
+    def maps(self, layouts: np.ndarray) -> np.ndarray:
+        return self.skills.maps(layouts)
+
+    def describe(self) -> dict:
+        return self.skills.describe()
+
+
+def test_learned_skills_values_are_computed_only_where_the_greedy_policy_goes() -> None:
+    shipped, everywhere = Truth(load_source("shipped"), 300), Truth(AllCellsAtOnce(), 300)
+    curves = [t.curve(PAPER.values(), PAPER.step_cost) for t in (shipped, everywhere)]
+    np.testing.assert_array_equal(*curves)
+    assert shipped.value_maps.known.mean() < 0.3  # about 11 of a layout's 58 cells
+    known = shipped.value_maps.known
+    np.testing.assert_allclose(
+        shipped.value_maps.values[:, known], everywhere.maps[:, known], rtol=0, atol=1e-5
+    )
+
+
+def test_the_boltzmann_truth_of_learned_skills_takes_every_cell(tmp_path) -> None:
+    truth = Truth(load_source("shipped"), 40, play=Play("boltzmann"), cache=tmp_path)
+    truth.tabulate()
+    assert truth.value_maps.known.all()
+    again = Truth(load_source("shipped"), 40, play=Play("boltzmann"), cache=tmp_path)
+    assert again.value_maps.loaded and again.value_maps.known.all()  # read back, all of it
+    np.testing.assert_array_equal(
+        again.curve(PAPER.values(), 0.1), truth.curve(PAPER.values(), 0.1)
+    )

@@ -52,9 +52,11 @@ class SkillSettings:
         """The truth about `source` for this play, kept in the user's cache between runs."""
         from lab.loop.truth import Truth, cache_directory
 
-        return Truth(
+        truth = Truth(
             source, self.truth_layouts, self.max_steps, self.play(), say, cache_directory()
         )
+        truth.tabulate()
+        return truth
 
 
 @dataclass(frozen=True)

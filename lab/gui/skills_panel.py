@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from lab.gui.state import SessionState
-from lab.loop.preferences import Preference
 from lab.loop.sources import SkillSource, load_source
 from lab.loop.truth import Truth
 
@@ -18,11 +17,10 @@ def load_skills(
     cache: Path | None = None,
 ) -> tuple[SkillSource, Truth]:
     """The skills (`lab.loop.sources.load_source`, the oracle's at `tau`) and the truth about
-    them (kept in `cache`), its mu table warmed for the paper's preference."""
+    them (kept in `cache`), every weight of its grid played."""
     source = load_source(spec, tau)
     truth = Truth(source, truth_layouts, max_steps, cache=cache)
-    paper = Preference("paper", 0)
-    truth.curve(paper.values(), paper.step_cost)
+    truth.tabulate()
     return source, truth
 
 

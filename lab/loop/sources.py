@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 
 import skills
-from lab.env.game import FREE_INDEX, task_rewards
+from lab.env.game import FREE_INDEX, N_FREE, task_rewards
 from lab.oracle.evaluate import q_maps
 from lab.oracle.exact import soft_value_iteration
 from skills.compose import check_tau
@@ -31,6 +31,9 @@ class SkillSource(Protocol):
 
     names: tuple[str, ...]
     tau: float
+    per_cell: bool
+    """True where each cell's Q costs a pass of its own frame (learned skills): a truth then
+    asks `q` for the cells its policy visits only, not `maps` for all 58"""
 
     def q(self, frames: np.ndarray, layouts: np.ndarray) -> np.ndarray:
         """Q-values [n_skills, B, 5] of the agents in frames [B, ...] / layouts [B, 7]."""
@@ -52,6 +55,8 @@ class SkillSource(Protocol):
 class DQNSkills:
     """Learned skills from a library: the shipped ones, or a directory of them."""
 
+    per_cell = True
+
     def __init__(self, names: tuple[str, ...], library: str | Path | None = None) -> None:
         self.skills = [skills.load(Path(library) / n if library else n) for n in names]
         self.tau, _ = skills.check_compatible(self.skills)
@@ -62,9 +67,11 @@ class DQNSkills:
         return np.stack([skill.q(frames).numpy() for skill in self.skills])
 
     def maps(self, layouts: np.ndarray) -> np.ndarray:
-        return np.stack(
-            [q_maps(lambda f, s=skill: s.q(f).numpy(), layouts) for skill in self.skills]
-        )
+        """Every skill's value maps [n_skills, L, 58, 5], each batch of frames drawn once for
+        all the skills."""
+        both = q_maps(lambda f: np.stack([s.q(f).numpy() for s in self.skills], axis=1), layouts)
+        maps = both.reshape(len(layouts), N_FREE, len(self.skills), -1)
+        return np.ascontiguousarray(np.moveaxis(maps, 2, 0))
 
     def forget(self) -> None:
         """Nothing is kept: a network reads each frame afresh."""
@@ -81,6 +88,8 @@ class DQNSkills:
 
 class OracleSkills:
     """The exact soft Q of each skill's task, at the shipped skills' tau unless told otherwise."""
+
+    per_cell = False  # soft value iteration solves a layout's 58 cells at once
 
     def __init__(self, names: tuple[str, ...], tau: float) -> None:
         self.names, self.tau = tuple(names), check_tau(tau)

@@ -1,11 +1,13 @@
 """The truth about the skills a run composes: mu(w), the exact expected return of weight w, for
 the policy the run actually plays, with its standard error and the weights tied for best.
 
-`Truth` takes the value maps of `n_layouts` fixed random layouts once (`SkillSource.maps`,
-cached on disk), and for any weight w of the first skill composes them by the run's rule
-(Eq. 9, or the original code's max-weighted rule) and plays the composed policy on every layout
-exactly: the greedy policy step by step (`lab.oracle.greedy_returns`), the Boltzmann policy as
-an absorbing Markov chain (`lab.oracle.boltzmann_outcomes`). Each layout l gives the
+`Truth` takes the skills' value maps of `n_layouts` fixed random layouts (`ValueMaps`, kept on
+disk), and for any weight w of the first skill composes them by the run's rule (Eq. 9, or the
+original code's max-weighted rule) and plays the composed policy on every layout exactly: the
+greedy policy step by step (`lab.oracle.greedy_returns`), the Boltzmann policy as an absorbing
+Markov chain (`lab.oracle.boltzmann_outcomes`). Learned skills' maps are computed only at the
+cells the greedy policy visits (about 11 of a layout's 58 over all the weights of `GRID`); the
+Boltzmann policy, which may visit any cell, takes them all. Each layout l gives the
 probability P_l(o) of collecting each object and the expected episode length E_l[steps]; the
 expected return under any object values v and step cost c is then linear in v:
 
@@ -19,18 +21,26 @@ as an interval with its midpoint: on a plateau the best weight is that interval,
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 import skills
-from lab.env.game import N_OBJECTS, random_layouts
+from lab.env.game import (
+    FREE_CELLS,
+    N_ACTIONS,
+    N_FREE,
+    N_OBJECTS,
+    draw_layouts,
+    random_layouts,
+)
 from lab.loop.sources import SkillSource
 from lab.oracle.exact import boltzmann_outcomes, greedy_returns
 from skills.compose import check_tau
@@ -45,7 +55,9 @@ between 0 and 1 (0.0019 under the paper preset, whose returns have a standard de
 LAYOUTS_AT_ONCE = 2048
 """Layouts composed and played in one batch (bounds the memory of the start-up)."""
 POLICIES = ("greedy", "boltzmann")
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2
+CELLS_AT_ONCE = 256
+"""Cells whose frames are drawn and passed through the skills at once."""
 
 
 @dataclass(frozen=True)
@@ -116,37 +128,70 @@ class Truth:
         self._rule = skills.composition(play.rule)
         key = {"source": source.describe(), "names": source.names, "layouts": n_layouts}
         self._cache = Cache(cache, key) if cache is not None else None
-        start = time.monotonic()
-        self.maps = self._cache.load("maps") if self._cache else None
-        if self.maps is None:
-            say(f"the oracle's truth: value maps of {n_layouts} layouts ...")
-            self.maps = source.maps(self.layouts)
-            if self._cache:
-                self._cache.save("maps", self.maps)
-        say(f"the oracle's truth: ready in {time.monotonic() - start:.1f} s")
+        self._say, self._start = say, time.monotonic()
+        self.value_maps = ValueMaps(source, self.layouts, self._cache)
+        if not self.value_maps.loaded:
+            kept = f", then kept in {self._cache.directory.parent}" if self._cache else ""
+            say(
+                f"the oracle's truth: value maps of {n_layouts} layouts (once for these skills"
+                f"{kept}) ..."
+            )
         self._means: dict[float, np.ndarray] = {}
         self._grid: np.ndarray | None = None  # [len(GRID), layouts, 7] float32
         self._grid_means: np.ndarray | None = None  # [len(GRID), 7]
+
+    def tabulate(self) -> None:
+        """Play every weight of `GRID` on every layout now (the start-up's long part, read from
+        the cache once it holds it), and say when it is done."""
+        self._tabulated()
+        self._say(f"the oracle's truth: ready in {time.monotonic() - self._start:.1f} s")
+
+    @property
+    def maps(self) -> np.ndarray:
+        """The skills' value maps of every layout [n_skills, layouts, 58, 5] (all computed)."""
+        return self.value_maps.everywhere()
 
     def per_layout(self, w: float) -> np.ndarray:
         """Each layout's outcome at weight w [layouts, 7]: P(collect o) for the six objects,
         then E[steps], of the composed policy the run plays."""
         out = np.zeros((len(self.layouts), N_OBJECTS + 1))
-        for start in range(0, len(self.layouts), LAYOUTS_AT_ONCE):
-            part = slice(start, start + LAYOUTS_AT_ONCE)
-            q = self._rule(self.maps[:, part], [w, 1.0 - w], self.tau)
-            if self.play.policy == "greedy":
-                zeros = np.zeros(N_OBJECTS)
-                _, steps, got = greedy_returns(
-                    q, self.layouts[part], zeros, max_steps=self.max_steps
-                )
-                picked = got >= 0
-                out[part][np.flatnonzero(picked), got[picked]] = 1.0
-                out[part, N_OBJECTS] = steps
-            else:
-                shares, steps = boltzmann_outcomes(q, self.layouts[part], self.policy_tau)
-                out[part, :N_OBJECTS], out[part, N_OBJECTS] = shares, steps
+        for part, outcomes in self._play(np.array([w], dtype=np.float64)):
+            out[part] = outcomes[0]
         return out
+
+    def _play(self, ws: np.ndarray) -> Iterator[tuple[slice, np.ndarray]]:
+        """Each part of the layouts (`LAYOUTS_AT_ONCE` of them) and its outcomes at each
+        weight of `ws` [K, part, 7]; the greedy policy plays every weight at once, so that the
+        cells it visits first are computed together."""
+        for start in range(0, len(self.layouts), LAYOUTS_AT_ONCE):
+            part = slice(start, min(start + LAYOUTS_AT_ONCE, len(self.layouts)))
+            layouts = self.layouts[part]
+            out = np.zeros((len(ws), len(layouts), N_OBJECTS + 1))
+            if self.play.policy == "greedy":
+                composed = functools.partial(self._composed_at, ws, start, len(layouts))
+                zeros = np.zeros(N_OBJECTS)
+                games = np.tile(layouts, (len(ws), 1))
+                _, steps, got = greedy_returns(composed, games, zeros, max_steps=self.max_steps)
+                flat = out.reshape(-1, N_OBJECTS + 1)
+                picked = got >= 0
+                flat[np.flatnonzero(picked), got[picked]] = 1.0
+                flat[:, N_OBJECTS] = steps
+            else:
+                maps = self.value_maps.everywhere()[:, part]
+                for k, w in enumerate(ws):
+                    q = self._rule(maps, [w, 1.0 - w], self.tau)
+                    shares, steps = boltzmann_outcomes(q, layouts, self.policy_tau)
+                    out[k, :, :N_OBJECTS], out[k, :, N_OBJECTS] = shares, steps
+            yield part, out
+
+    def _composed_at(
+        self, ws: np.ndarray, first: int, size: int, games: np.ndarray, cells: np.ndarray
+    ) -> np.ndarray:
+        """The composed Q-values [k, 5] of games `games` at free cells `cells`: game g plays
+        weight ws[g // size] on layout first + g % size."""
+        k, layout = np.divmod(games, size)
+        weights = np.stack([ws[k], 1.0 - ws[k]])
+        return self._rule(self.value_maps.at(first + layout, cells), weights, self.tau)
 
     def prepare(self, weights: Iterable[float]) -> None:
         """Play every weight not seen yet on all layouts."""
@@ -175,14 +220,16 @@ class Truth:
             means = self._cache.load(f"{name}-means") if self._cache else None
             grid = self._cache.load(f"{name}-layouts") if self._cache else None
             if means is None or grid is None:
-                means = np.zeros((len(GRID), N_OBJECTS + 1))
+                sums = np.zeros((len(GRID), N_OBJECTS + 1))
                 grid = np.zeros((len(GRID), len(self.layouts), N_OBJECTS + 1), dtype=np.float32)
-                for k, w in enumerate(GRID):
-                    per_layout = self.per_layout(w)
-                    means[k], grid[k] = per_layout.mean(axis=0), per_layout
+                for part, outcomes in self._play(GRID.astype(np.float64)):
+                    sums += outcomes.sum(axis=1)
+                    grid[:, part] = outcomes
+                means = sums / len(self.layouts)
                 if self._cache:
                     self._cache.save(f"{name}-layouts", grid)
                     self._cache.save(f"{name}-means", means)
+                self.value_maps.keep()
             self._grid_means, self._grid = means, grid
             self._means.update((weight_key(w), m) for w, m in zip(GRID, means, strict=True))
         return self._grid_means, self._grid
@@ -218,6 +265,66 @@ class Truth:
         tied = GRID[mu.max() - mu <= se + 1e-12]
         level_se = returns[top].std(ddof=1) / np.sqrt(returns.shape[1])
         return BestWeights(float(tied.min()), float(tied.max()), float(mu[top]), float(level_se))
+
+
+class ValueMaps:
+    """The skills' Q-values at the cells of the truth's layouts [n_skills, layouts, 58, 5],
+    computed where asked for (`at`, `everywhere`) from sources whose Q is per cell
+    (`SkillSource.per_cell`: a frame through each network), all at once from the others; what
+    is computed is kept in the cache (`keep`) and read back."""
+
+    def __init__(self, source: SkillSource, layouts: np.ndarray, cache: Cache | None) -> None:
+        self.source, self.layouts, self._cache = source, layouts, cache
+        values = cache.load("maps") if cache else None
+        known = cache.load("known") if cache else None
+        self.loaded = (
+            values is not None
+            and known is not None
+            and known.shape
+            == (
+                len(layouts),
+                N_FREE,
+            )
+        )
+        if self.loaded:
+            self.values, self.known = values, known
+        else:  # a learned skill's values are float32; the others' are computed all at once
+            self.values = np.zeros((len(source.names), len(layouts), N_FREE, N_ACTIONS), np.float32)
+            self.known = np.zeros((len(layouts), N_FREE), dtype=bool)
+        self._kept = int(self.known.sum()) if self.loaded else 0
+
+    def at(self, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """The Q-values [n_skills, k, 5] of layouts `rows` [k] with the agent on free cells
+        `cells` [k] (indices into `FREE_CELLS`), computing those not known yet."""
+        missing = ~self.known[rows, cells]
+        if missing.any() and not self.source.per_cell:
+            self.values = self.source.maps(self.layouts)
+            self.known[:] = True
+        elif missing.any():
+            pairs = np.unique(np.stack([rows[missing], cells[missing]], axis=1), axis=0)
+            for start in range(0, len(pairs), CELLS_AT_ONCE):
+                r, c = pairs[start : start + CELLS_AT_ONCE].T
+                states = self.layouts[r].copy()
+                states[:, 0] = FREE_CELLS[c]
+                self.values[:, r, c] = self.source.q(draw_layouts(states), states)
+                self.known[r, c] = True
+        return self.values[:, rows, cells]
+
+    def everywhere(self) -> np.ndarray:
+        """Every cell's Q-values [n_skills, layouts, 58, 5]."""
+        if not self.known.all():
+            rows, cells = np.nonzero(~self.known)
+            self.at(rows, cells)
+            self.keep()
+        return self.values
+
+    def keep(self) -> None:
+        """Save what is known to the cache, if it knows more than the cache holds."""
+        known = int(self.known.sum())
+        if self._cache and known > self._kept:
+            self._cache.save("maps", self.values)
+            self._cache.save("known", self.known)
+            self._kept = known
 
 
 def weight_key(w: float) -> float:

@@ -19,6 +19,7 @@ which soft values approach as tau -> 0.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,7 +155,7 @@ def shortest_path_values(
 
 
 def greedy_returns(
-    q: np.ndarray,
+    q: np.ndarray | Callable[[np.ndarray, np.ndarray], np.ndarray],
     layouts: np.ndarray,
     object_values: np.ndarray,
     step_cost: float = -STEP_REWARD,
@@ -162,22 +163,25 @@ def greedy_returns(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Play the greedy policy of `q` [L, 58, 5] from each layout's agent cell, exactly.
 
-    Scores each episode like the game: every step costs `step_cost`, except the pickup of object
-    o, which gives `object_values[o]` instead; an episode still going after `max_steps` steps
-    scores its step costs only. Ties between actions go to the lowest action index, as
-    `np.argmax` breaks them. Returns (returns [L], steps [L], collected [L], -1 where none).
+    `q` may instead be a function of (layout indices [k], free-cell indices [k]) giving their
+    Q-values [k, 5]: it is asked only for the cells the policy visits. Scores each episode like
+    the game: every step costs `step_cost`, except the pickup of object o, which gives
+    `object_values[o]` instead; an episode still going after `max_steps` steps scores its step
+    costs only. Ties between actions go to the lowest action index, as `np.argmax` breaks them.
+    Returns (returns [L], steps [L], collected [L], -1 where none).
     """
     layouts = np.atleast_2d(layouts)
     objects = _object_free_cells(layouts)
     values = _object_rewards(object_values, len(layouts))
-    rows = np.arange(len(layouts))
-    policy = q.argmax(axis=-1)
+    q_at = q if callable(q) else lambda rows, cells: q[rows, cells]
     here = FREE_INDEX[layouts[:, 0]]
+    action = np.zeros(len(layouts), dtype=np.int64)
     collected = np.full(len(layouts), -1)
     steps = np.full(len(layouts), max_steps)
     going = np.ones(len(layouts), dtype=bool)
     for step in range(1, max_steps + 1):
-        action = policy[rows, here]
+        playing = np.flatnonzero(going)
+        action[playing] = np.asarray(q_at(playing, here[playing])).argmax(axis=-1)
         on = objects == here[:, None]
         picked = going & (action == PICKUP) & on.any(axis=1)
         collected[picked] = on[picked].argmax(axis=1)
