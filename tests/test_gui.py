@@ -23,6 +23,7 @@ from rerun.chunk import RrdReader
 
 import bandits
 import skills
+from lab.gui import pictures
 from lab.gui.mailbox import Mailbox
 from lab.gui.server import LiveGui
 from lab.gui.session import Session
@@ -434,3 +435,28 @@ def test_a_loop_that_fails_ends_with_its_failure_kept(live):
     live.page.mailbox.put("no such request")  # what no page sends: a KeyError escapes apply
     wait_until(lambda: not live.alive, "the loop to end")
     assert isinstance(live.failure, KeyError), live.failure
+
+
+def test_lab_gui_compose_max_weighted_plays_and_scores_the_original_codes_rule(tmp_path):
+    """`lab gui --compose max-weighted`: the watched agent, its truth and a run started in the
+    page all compose by max_i w_i Q_i; the page names the rule as not Eq. 9."""
+    session = Session("oracle", truth_layouts=200, max_steps=200, rule="max-weighted")
+    eq9 = Session("oracle", truth_layouts=200, max_steps=200)
+    try:
+        session.apply({"weight/0": 0.3, "weight/1": 0.7})
+        w = session.weights
+        assert np.array_equal(session.composed, skills.max_weighted(session.maps, w))
+        assert not np.array_equal(session.composed, skills.compose(session.maps, w, session.tau))
+        assert session.truth.play.rule == "max-weighted"
+        peaked, flat = session.mu, eq9.mu  # the paper preset's mu(w) on GRID
+        assert peaked[50] - peaked[10] > 0.05 > abs(flat[50] - flat[10])
+        low, high = pictures.curve_scales(peaked)["y"]["range"]  # the peak, not w = 0's loops
+        assert peaked.max() - 0.35 < low < peaked[10] and high > peaked.max()
+        assert pictures.curve_note(peaked, peaked.max()).startswith(" · below the plot: mu <")
+        assert pictures.curve_note(flat, flat.max()) == ""
+        session.apply({"start_run": START})
+        wait_until(lambda: not session.run.going, "the run to end")
+        assert session.run.runs.configs[0]["compose"] == "max-weighted"
+    finally:
+        session.close()
+        eq9.close()

@@ -32,15 +32,18 @@ class SkillSettings:
     """fixed random layouts behind the oracle's expected returns (kept on disk between runs)"""
     max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
     """step limit of an episode"""
+    compose: Literal["eq9", "max-weighted"] = "eq9"
+    """the composition rule: eq9 (the paper's Eq. 9), or max-weighted (max_i w_i Q_i, the
+    original code's rule, which is NOT Eq. 9)"""
 
     def __post_init__(self) -> None:
         check_ranges(self)  # every field with a range, a subclass's too
 
     def play(self) -> Play:
-        """Greedy on Eq. 9."""
-        from lab.loop.truth import GREEDY
+        """Greedy on the composition rule."""
+        from lab.loop.truth import Play
 
-        return GREEDY
+        return Play(rule=self.compose)
 
     def open_source(self) -> SkillSource:
         """The skills (`lab.loop.sources.load_source`)."""
@@ -63,9 +66,6 @@ class SkillSettings:
 class AgentSettings(SkillSettings):
     """The composed agent (its rule and policy) and its truth."""
 
-    compose: Literal["eq9", "max-weighted"] = "eq9"
-    """the composition rule: eq9 (the paper's Eq. 9), or max-weighted (max_i w_i Q_i, the
-    original code's rule, which is NOT Eq. 9)"""
     policy: Literal["greedy", "boltzmann"] = "greedy"
     """act greedily on the composed Q, or sample its Boltzmann policy"""
     policy_tau: float | None = field(default=None, metadata={"range": (0.0001, 100.0)})

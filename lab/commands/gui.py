@@ -111,6 +111,7 @@ def main(settings: GuiSettings) -> None:
                 settings.force,
                 settings.tau,
                 cache_directory(),
+                settings.compose,
             )
             live = LiveGui(session, settings.host, settings.port)
             if not is_loopback(settings.host):

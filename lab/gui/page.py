@@ -29,6 +29,7 @@ import viser.uplot
 
 import bandits
 from lab.env.game import ACTION_NAMES, OBJECTS
+from lab.gui import pictures
 from lab.gui.background_run import RunView
 from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
 from lab.gui.guard import Guard, guarded_viser_server
@@ -39,6 +40,9 @@ from lab.gui.session import Session
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
 from lab.loop.specs import params_text, tunable, value_text
 from lab.loop.truth import GRID
+
+RULE_NAMES = {"eq9": "Eq. 9", "max-weighted": "**max_i w_i Q_i** (the original code's, NOT Eq. 9)"}
+"""How the page names each composition rule (`skills.RULES`)."""
 
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
 PICK_PRESET = "(pick a preset)"
@@ -162,7 +166,7 @@ class Page:
                 (GRID, session.mu),
                 (viser.uplot.Series(label="w"), viser.uplot.Series(label="mu(w)", stroke="blue")),
                 title="oracle: mu(w)",
-                scales={"x": viser.uplot.Scale(time=False)},
+                scales=pictures.curve_scales(session.mu),
                 aspect=1.6,
             )
             self.curve_md = gui.add_markdown("")
@@ -296,6 +300,7 @@ class Page:
                 self._show_skills(session)
             if "curve" in changed:
                 self.curve_plot.data = (GRID, session.mu)
+                self.curve_plot.scales = pictures.curve_scales(session.mu)
             if changed & {"weights", "curve"}:
                 self._show_weights(session)
             if changed & {"context", "curve"}:
@@ -345,8 +350,9 @@ class Page:
         names = ", ".join(f"**{name}**" for name in session.source.names)
         loading = f" · loading **{session.loading}** ..." if session.loading else ""
         self.skills_md.content = (
-            f"{names} from **{session.skills_spec}**, tau {session.source.tau:g}; "
-            f"the oracle's truth over {len(session.truth.layouts)} layouts{loading}"
+            f"{names} from **{session.skills_spec}**, tau {session.source.tau:g}, composed by "
+            f"{RULE_NAMES[session.rule]}; the oracle's truth over {len(session.truth.layouts)} "
+            f"layouts{loading}"
         )
 
     def _show_weights(self, session: Session) -> None:
@@ -361,6 +367,7 @@ class Page:
             f"{best.standard_error:.4f} · your w = {w[0]:.2f}: mu = {mu_w:.4f} (greedy, at the "
             f"skills' tau {session.source.tau:g})"
         )
+        self.curve_md.content += pictures.curve_note(session.mu, best.mean_reward)
 
     def _show_context(self, session: Session) -> None:
         best = session.oracle_for_context

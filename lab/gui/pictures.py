@@ -1,5 +1,6 @@
 """What the page draws from the session's numbers: the value maps side by side, HOO's tree,
-the arms' selection counts (RGB arrays, `*_picture`), and the board in the 3-D scene (`Board`).
+the arms' selection counts (RGB arrays, `*_picture`), the board in the 3-D scene (`Board`) and
+the axes of the mu(w) plot (`curve_scales`).
 Values are coloured with the lab's one palette (`lab.record.palette`)."""
 
 from __future__ import annotations
@@ -7,19 +8,21 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+import viser
 
 from lab.env.game import AGENT_COLOUR, COLOURS, OBJECTS, SIZE, WALL, WALL_COLOUR
 from lab.record.palette import MAP_SCALE, shade, value_map_image
 
 if TYPE_CHECKING:
-    import viser
-
     from lab.gui.session import Session
 
 GAP = 4
 """Pixels between the value maps."""
 FLOOR_SCALE = 4
 """The 3-D floor's image is the value map enlarged this many times (sharper in the scene)."""
+CURVE_DEPTH = 0.3
+"""The mu(w) plot shows mu from the best's minus this up (the ends of a peaked curve may fall
+far below: max-weighted's w = 0 loops, and its curve would be a flat line at this scale)."""
 
 
 def maps_picture(session: Session) -> np.ndarray:
@@ -113,3 +116,20 @@ class Board:
             node.position = (*self.xy(int(cell)), 0.32)
             node.visible = not (session.over and session.collected == i)
         self.agent.position = (*self.xy(session.agent), 0.9)
+
+
+def curve_scales(mu: np.ndarray) -> dict[str, viser.uplot.Scale]:
+    """The mu(w) plot's axes: w from 0 to 1, and mu from its least, or from `CURVE_DEPTH`
+    below its best if it falls further, to just above its best."""
+    top, low = float(mu.max()), max(float(mu.min()), float(mu.max()) - CURVE_DEPTH)
+    margin = 0.05 * max(top - low, 1e-3)
+    y = viser.uplot.Scale(auto=False, range=(low - margin, top + margin))
+    return {"x": viser.uplot.Scale(time=False), "y": y}
+
+
+def curve_note(mu: np.ndarray, best: float) -> str:
+    """What the mu(w) plot leaves out ("" if nothing): the values below its floor."""
+    if mu.min() >= best - CURVE_DEPTH:
+        return ""
+    ends = f"mu(0) = {mu[0]:.2f}, mu(1) = {mu[-1]:.2f}"
+    return f" · below the plot: mu < {best - CURVE_DEPTH:.2f} ({ends})"

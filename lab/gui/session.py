@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+import skills
 from lab.env.collect import check_max_steps
 from lab.env.vector import CollectVectorEnv
 from lab.gui.bandit_panel import BanditPanel
@@ -48,9 +49,11 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         overwrite_record: bool = False,
         skills_tau: float | None = None,
         cache: Path | None = None,
+        rule: str = "eq9",
     ) -> None:
         self.truth_layouts, self.max_steps = truth_layouts, check_max_steps(max_steps)
         self.skills_tau, self.cache = skills_tau, cache
+        self.rule, self.composition = rule, skills.composition(rule)
         self.record = Path(record) if record else None
         self.overwrite_record = overwrite_record
         self.files = Path(files)
@@ -59,7 +62,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         # Skills
         self.skills_spec = skills_spec
         self.source, self.truth = load_skills(
-            skills_spec, truth_layouts, max_steps, skills_tau, cache
+            skills_spec, truth_layouts, max_steps, skills_tau, cache, rule
         )
         self._loading = None
         self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="load-skills")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from lab.gui.state import SessionState
 from lab.loop.sources import SkillSource, load_source
-from lab.loop.truth import Truth
+from lab.loop.truth import Play, Truth
 
 
 def load_skills(
@@ -15,11 +15,12 @@ def load_skills(
     max_steps: int,
     tau: float | None = None,
     cache: Path | None = None,
+    rule: str = "eq9",
 ) -> tuple[SkillSource, Truth]:
     """The skills (`lab.loop.sources.load_source`, the oracle's at `tau`) and the truth about
-    them (kept in `cache`), every weight of its grid played."""
+    them composed by `rule`, greedy (kept in `cache`), every weight of its grid played."""
     source = load_source(spec, tau)
-    truth = Truth(source, truth_layouts, max_steps, cache=cache)
+    truth = Truth(source, truth_layouts, max_steps, Play(rule=rule), cache=cache)
     truth.tabulate()
     return source, truth
 
@@ -35,7 +36,13 @@ class SkillsPanel(SessionState):
             raise ValueError(f"still loading skills {self._loading[0]!r}; wait for them")
         spec = spec.strip()
         future = self._loader.submit(
-            load_skills, spec, self.truth_layouts, self.max_steps, self.skills_tau, self.cache
+            load_skills,
+            spec,
+            self.truth_layouts,
+            self.max_steps,
+            self.skills_tau,
+            self.cache,
+            self.rule,
         )
         self._loading = (spec, future)
         self.changed.add("skills")

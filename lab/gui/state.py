@@ -14,6 +14,7 @@ another shows calls that panel's update:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
@@ -48,6 +49,10 @@ class SessionState:
     """the oracle's tau (`lab gui --tau`; None: the shipped skills')"""
     cache: Path | None
     """where truths are kept between runs (None: nowhere)"""
+    rule: str
+    """the composition rule (`lab gui --compose`: eq9, or max-weighted, which is not Eq. 9)"""
+    composition: Callable[[np.ndarray, object, float], np.ndarray]
+    """that rule (`skills.composition`)"""
     max_steps: int
     record: Path | None
     """where a bandit run is recorded (later ones beside it, at the next free FILE-2.rrd,
@@ -108,7 +113,7 @@ class SessionState:
     """each skill's Q at every free cell of the layout [n_skills, 58, 5]"""
     q_here: np.ndarray
     composed: np.ndarray
-    """Eq. 9 at every free cell [58, 5]"""
+    """the composed Q (by `rule`) at every free cell [58, 5]"""
 
     # Bandit mode (bandit_panel.py)
     run: BackgroundRun | None

@@ -2,6 +2,7 @@
 
     Q_w(s, a) = tau * log( sum_i w_i * exp(Q_i(s, a) / tau) ),
 
+(or on the original code's max_i w_i Q_i, `lab gui --compose max-weighted`, which is not Eq. 9)
 at the manual weights and tau, on a layout drawn, replayed or typed in; its frame, value maps
 and the 3-D board's pace."""
 
@@ -11,7 +12,6 @@ import re
 
 import numpy as np
 
-import skills
 from lab.env.game import OBJECTS, check_layout, random_layout
 from lab.gui.state import SessionState
 
@@ -79,7 +79,7 @@ class WatchPanel(SessionState):
             self.restart()
 
     def step(self) -> None:
-        """The composed agent's greedy action (Eq. 9 at the current weights and tau)."""
+        """The composed agent's greedy action (the rule at the current weights and tau)."""
         if self.over:
             raise ValueError("the episode is over: press Restart or New layout")
         self.action = self.next_action
@@ -120,11 +120,11 @@ class WatchPanel(SessionState):
 
     def _decide(self) -> None:
         """After the weights or tau changed: the composed value map and the next action."""
-        self.composed = skills.compose(self.maps, self.weights, self.tau)  # [58, 5]
+        self.composed = self.composition(self.maps, self.weights, self.tau)  # [58, 5]
         self.changed |= {"weights", "maps"}
         self._choose()
 
     def _choose(self) -> None:
-        """Eq. 9 at the agent's cell, greedy: the action the next step takes."""
-        self.next_action = int(np.argmax(skills.compose(self.q_here, self.weights, self.tau)))
+        """The rule at the agent's cell, greedy: the action the next step takes."""
+        self.next_action = int(np.argmax(self.composition(self.q_here, self.weights, self.tau)))
         self.changed.add("status")
