@@ -8,8 +8,8 @@ mean_reward.png   running mean reward of every setting, mean ± std across seeds
 arms.png          final arm-selection counts of finite and contextual bandits, mean ± std
                   (the paper's Figure 4)
 estimates.png     HOO's and Zooming's two estimates of the best weight over iterations, mean ±
-                  std: the end of the most-visited path (solid) and the mean of the weights
-                  chosen so far (dashed, the paper's estimator), with the oracle's best
+                  std, side by side: the end of the most-visited path and the mean of the
+                  weights chosen so far (the paper's estimator), with the oracle's best
                   weights (the interval tied for best, shaded, and its midpoint)
 regret.png        cumulative regret, mean ± std across seeds (a panel per bandit and preset)
 """
@@ -161,29 +161,30 @@ def spread(ax: Axes, s: SettingRecordings, series: str, label: str, **style: obj
 
 
 def weight_estimates(panes: dict[str, list[SettingRecordings]], names: tuple[str, ...]) -> Figure:
-    """A panel per continuous bandit: both estimates of the best w of each setting, and the
-    oracle's interval of weights tied for best with its midpoint."""
-    figure, axes = panels(len(panes))
-    for ax, (title, settings) in zip(axes, panes.items(), strict=True):
-        for s in settings:
-            legend = s.legend(False, names)
-            label = textwrap.fill(f"most-visited path's end · {legend}", LEGEND_WIDTH)
-            colour = spread(ax, s, "estimate", label)
-            if not all(np.isnan(run.mean_weight).all() for run in s.runs):  # older recordings
-                label = "mean of the chosen w (the paper's)"
-                spread(ax, s, "mean_weight", label, color=colour, linestyle="--")
+    """A row per continuous bandit: its estimates of the best w, the end of the most-visited
+    path (left) and the mean of the chosen weights (right, the paper's), each setting mean ± std
+    across seeds, against the oracle's interval of weights tied for best and its midpoint."""
+    estimators = {"estimate": "most-visited path's end", "mean_weight": "mean of the chosen w"}
+    figure = Figure(figsize=(13, 4 * len(panes)), layout="constrained")
+    axes = figure.subplots(len(panes), len(estimators), squeeze=False)
+    for row, (title, settings) in zip(axes, panes.items(), strict=True):
         intervals = {
             tuple(run.config["oracle"]["best_interval"])
             for s in settings
             for run in s.runs
             if run.config.get("oracle", {}).get("best_interval")
         }
-        for low, high in sorted(intervals):
-            ax.axhspan(low, high, color="black", alpha=0.08)
-            label = f"oracle's best w {(low + high) / 2:.2f} [{low:.2f}, {high:.2f}]"
-            ax.axhline((low + high) / 2, color="black", linestyle=":", linewidth=1, label=label)
-        ax.set(title=title, xlabel="iteration", ylabel="best-w estimate", ylim=(-0.02, 1.02))
-        ax.legend(fontsize="small")
+        for ax, (series, estimator) in zip(row, estimators.items(), strict=True):
+            for s in settings:
+                if not all(np.isnan(getattr(run, series)).all() for run in s.runs):
+                    spread(ax, s, series, textwrap.fill(s.legend(False, names), LEGEND_WIDTH))
+            for low, high in sorted(intervals):
+                ax.axhspan(low, high, color="black", alpha=0.08)
+                label = f"oracle's best w {(low + high) / 2:.2f} [{low:.2f}, {high:.2f}]"
+                ax.axhline((low + high) / 2, color="black", linestyle=":", linewidth=1, label=label)
+            ax.set(title=f"{title}: {estimator}", xlabel="iteration", ylim=(-0.02, 1.02))
+            ax.set_ylabel("w")
+        row[-1].legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0))
     return figure
 
 
