@@ -1,5 +1,6 @@
 """Shared test setup."""
 
+import os
 import signal
 
 import pytest
@@ -15,6 +16,13 @@ def children_hear_ctrl_c():
     """
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def truth_cache(tmp_path_factory):
+    """Keep the truths the tests compute out of the user's cache (~/.cache/composition-lab):
+    in one directory for the session, which the tests' `lab` children inherit."""
+    os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("cache"))
 
 
 STOPPED = (130, -signal.SIGINT)

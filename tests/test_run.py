@@ -225,7 +225,8 @@ def test_a_second_writer_of_a_recording_is_refused_and_an_existing_one_kept(tmp_
 
 
 def test_ctrl_c_in_the_start_up_is_one_line(tmp_path):
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    """Ctrl-C while the truth's value maps are computed (an empty cache: tens of seconds)."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "XDG_CACHE_HOME": str(tmp_path / "cache")}
     command = [sys.executable, "-m", "lab", "run", "--skills", "shipped", "--no-progress"]
     process = subprocess.Popen(
         [*command, "--out", str(tmp_path / "run.rrd")],
