@@ -52,8 +52,9 @@ LAYOUTS = 15_000
 """The default number of layouts: mu's standard error is then <= 0.002 at every w strictly
 between 0 and 1 (0.0019 under the paper preset, whose returns have a standard deviation of
 0.238 over layouts; 0.0024 at w = 0 or 1, where the agent seeks one goal only)."""
-LAYOUTS_AT_ONCE = 2048
-"""Layouts composed and played in one batch (bounds the memory of the start-up)."""
+LAYOUTS_AT_ONCE = 1024
+"""Layouts played in one batch (the greedy policy plays every weight of `GRID` at once there:
+101 x 1,024 games; with 2,048 the start-up's peak was 32 MB higher, in the same time)."""
 POLICIES = ("greedy", "boltzmann")
 CACHE_FORMAT = 2
 CELLS_AT_ONCE = 256
