@@ -52,9 +52,10 @@ LAYOUTS = 15_000
 """The default number of layouts: mu's standard error is then <= 0.002 at every w strictly
 between 0 and 1 (0.0019 under the paper preset, whose returns have a standard deviation of
 0.238 over layouts; 0.0024 at w = 0 or 1, where the agent seeks one goal only)."""
-LAYOUTS_AT_ONCE = 1024
-"""Layouts played in one batch (the greedy policy plays every weight of `GRID` at once there:
-101 x 1,024 games; with 2,048 the start-up's peak was 32 MB higher, in the same time)."""
+GAMES_AT_ONCE = 101 * 1024
+"""Games (a weight on a layout) played in one batch: every weight of `GRID` on 1,024 layouts,
+or one weight on all of them (with 2,048 layouts a batch the start-up's peak was 32 MB higher,
+in the same time)."""
 POLICIES = ("greedy", "boltzmann")
 CACHE_FORMAT = 2
 CELLS_AT_ONCE = 256
@@ -110,7 +111,7 @@ class BestWeights:
 class Truth:
     """mu(w) of the composed policy for two skills, over `n_layouts` fixed random layouts; see
     the module docstring. `say` hears a line about the start-up's long part (the value maps,
-    a minute or two with learned skills the first time, then read from `cache`)."""
+    under a minute with learned skills the first time, then read from `cache`)."""
 
     def __init__(
         self,
@@ -161,11 +162,12 @@ class Truth:
         return out
 
     def _play(self, ws: np.ndarray) -> Iterator[tuple[slice, np.ndarray]]:
-        """Each part of the layouts (`LAYOUTS_AT_ONCE` of them) and its outcomes at each
+        """Each part of the layouts (`GAMES_AT_ONCE` games of them) and its outcomes at each
         weight of `ws` [K, part, 7]; the greedy policy plays every weight at once, so that the
         cells it visits first are computed together."""
-        for start in range(0, len(self.layouts), LAYOUTS_AT_ONCE):
-            part = slice(start, min(start + LAYOUTS_AT_ONCE, len(self.layouts)))
+        size = max(1, GAMES_AT_ONCE // len(ws))
+        for start in range(0, len(self.layouts), size):
+            part = slice(start, min(start + size, len(self.layouts)))
             layouts = self.layouts[part]
             out = np.zeros((len(ws), len(layouts), N_OBJECTS + 1))
             if self.play.policy == "greedy":
@@ -195,9 +197,13 @@ class Truth:
         return self._rule(self.value_maps.at(first + layout, cells), weights, self.tau)
 
     def prepare(self, weights: Iterable[float]) -> None:
-        """Play every weight not seen yet on all layouts."""
-        for w in sorted({weight_key(w) for w in weights} - self._means.keys()):
-            self._means[w] = self.per_layout(w).mean(axis=0)
+        """Play every weight not seen yet on all layouts (together)."""
+        new = np.array(sorted({weight_key(w) for w in weights} - self._means.keys()))
+        if len(new):
+            sums = np.zeros((len(new), N_OBJECTS + 1))
+            for _, outcomes in self._play(new):
+                sums += outcomes.sum(axis=1)
+            self._means.update(zip(new.tolist(), sums / len(self.layouts), strict=True))
 
     def outcomes(self, w: float) -> tuple[np.ndarray, float]:
         """P(collect object o) [6] and E[steps] of the composed policy at weight w."""
