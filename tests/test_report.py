@@ -345,3 +345,27 @@ def test_runs_that_are_not_replicates_are_not_averaged_and_differences_are_named
     rows = table((tmp_path / "out" / "report.md").read_text())
     assert list(rows) == [("ucb", "alpha=1 · skills=oracle"), ("ucb", "alpha=1 · skills=shipped")]
     assert [row[5] for row in rows.values()] == ["0.1000 ± 0.0000", "1.1000 ± 0.0000"]
+
+
+def test_runs_of_another_composition_rule_or_policy_tau_are_other_rows(tmp_path):
+    """The rule (a recording without one was composed by Eq. 9) and the Boltzmann policy's tau
+    make runs non-replicates, and their rows say so."""
+    configs = [
+        {},
+        {"compose": "eq9"},
+        {"compose": "max-weighted"},
+        {"policy": "boltzmann", "policy_tau": 0.1},
+        {"policy": "boltzmann", "policy_tau": 0.2},
+    ]
+    for i, extra in enumerate(configs):
+        recording = RunRecording(tmp_path / f"run-{i}.rrd", {**config("ucb-a1", i), **extra})
+        recording.at(0)
+        recording.iteration(np.array([0.5, 0.5]), 0.1, 0.1, 0.0, np.array([0.5] * 2))
+        recording.close()
+    with contextlib.redirect_stdout(io.StringIO()):
+        main(ReportSettings(paths=(str(tmp_path),), out=str(tmp_path / "out")))
+    rows = table((tmp_path / "out" / "report.md").read_text())
+    assert len(rows) == 4  # the first two are replicates: both Eq. 9
+    labels = " ".join(label for _, label in rows)
+    assert "compose=max-weighted" in labels and "policy_tau=0.2" in labels
+    assert [row[3] for row in rows.values()].count("2 (0, 1)") == 1

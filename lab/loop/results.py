@@ -16,14 +16,17 @@ from lab.record.reader import RecordedRun
 
 def replicate_settings(config: dict[str, Any]) -> dict[str, Any]:
     """What else, beyond its preset, bandit and params, makes a run a replicate of another
-    (runs differing only in seed are): its skills, their tau, the policy, the step limit, the
-    truth's layouts and the planned iterations, as its /config has them (None if absent)."""
+    (runs differing only in seed are): its skills, their tau, the composition rule, the policy
+    and its tau, the step limit, the truth's layouts and the planned iterations, as its /config
+    has them (None if absent; a recording without a rule was composed by Eq. 9)."""
     source = config.get("skill_source") or {}
     return {
         "skills": source.get("source"),
         "skill_names": config.get("skills"),
         "tau": config.get("tau"),
+        "compose": config.get("compose", "eq9"),
         "policy": config.get("policy"),
+        "policy_tau": config.get("policy_tau"),
         "max_steps": config.get("max_steps"),
         "truth_layouts": config.get("truth_layouts"),
         "iterations": config.get("iterations"),
