@@ -98,7 +98,12 @@ def main(settings: GuiSettings) -> None:
         from lab.loop.truth import cache_directory
 
         held.enter_context(skills.use_threads(settings.threads))
-        print(f"loading skills {settings.skills!r} and the oracle's truth ...", flush=True)
+        print(
+            f"loading skills {settings.skills!r} and the oracle's truth over "
+            f"{settings.truth_layouts} layouts (under a minute the first time for these skills, "
+            f"then seconds: it is kept in {cache_directory()}) ...",
+            flush=True,
+        )
         session, live = None, None
         try:  # Ctrl-C at any moment is the way to stop the GUI: "stopped", exit 0
             session = Session(
