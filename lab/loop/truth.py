@@ -284,20 +284,14 @@ class ValueMaps:
         self.source, self.layouts, self._cache = source, layouts, cache
         values = cache.load("maps") if cache else None
         known = cache.load("known") if cache else None
-        self.loaded = (
-            values is not None
-            and known is not None
-            and known.shape
-            == (
-                len(layouts),
-                N_FREE,
-            )
-        )
+        shape = (len(layouts), N_FREE)
+        self.loaded = values is not None and known is not None and known.shape == shape
         if self.loaded:
             self.values, self.known = values, known
-        else:  # a learned skill's values are float32; the others' are computed all at once
-            self.values = np.zeros((len(source.names), len(layouts), N_FREE, N_ACTIONS), np.float32)
-            self.known = np.zeros((len(layouts), N_FREE), dtype=bool)
+        else:  # a learned skill's values are filled in cell by cell; the others' all at once
+            self.known = np.zeros(shape, dtype=bool)
+            n_skills = len(source.names) if source.per_cell else 0
+            self.values = np.zeros((n_skills, *shape, N_ACTIONS), np.float32)
         self._kept = int(self.known.sum()) if self.loaded else 0
 
     def at(self, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
