@@ -17,23 +17,8 @@ import time
 import numpy as np
 
 from lab.loop.preferences import Preference
-from lab.loop.sources import DQNSkills, load_source
+from lab.loop.sources import SKILLS, DQNSkills, load_source
 from lab.loop.truth import Truth
-
-
-class EveryCell:
-    """The shipped skills with every cell's Q computed at once (`DQNSkills.maps`)."""
-
-    per_cell = False
-
-    def __init__(self, skills: DQNSkills) -> None:
-        self.skills, self.names, self.tau = skills, skills.names, skills.tau
-
-    def maps(self, layouts: np.ndarray) -> np.ndarray:
-        return self.skills.maps(layouts)
-
-    def describe(self) -> dict:
-        return self.skills.describe()
 
 
 def main() -> None:
@@ -42,7 +27,7 @@ def main() -> None:
     args = parser.parse_args()
     shipped = load_source("shipped")
     truths, times = [], []
-    for source in (EveryCell(shipped), shipped):
+    for source in (DQNSkills(SKILLS, per_cell=False), shipped):
         start = time.perf_counter()
         truth = Truth(source, args.layouts)
         truth.tabulate()

@@ -7,7 +7,7 @@
 This layer knows torch and gymnasium, never `lab`: `skills.train` learns on any batched pixel env.
 """
 
-from skills.compose import RULES, check_weights, compose, composition, max_weighted
+from skills.compose import RULE_NAMES, RULES, check_weights, compose, composition, max_weighted
 from skills.library import Skill, check_compatible, compose_skills, load, save, shipped
 from skills.network import Architecture, CellQNetwork
 from skills.threads import use_threads
@@ -15,6 +15,7 @@ from skills.train import TrainSettings, train
 
 __all__ = [
     "RULES",
+    "RULE_NAMES",
     "Architecture",
     "CellQNetwork",
     "Skill",

@@ -106,6 +106,11 @@ def max_weighted(qs: Array, w: object, tau: float | None = None) -> Array:
 
 RULES = {"eq9": compose, "max-weighted": max_weighted}
 """The composition rules by name: the paper's Eq. 9, and the original code's max_i w_i Q_i."""
+RULE_NAMES = {
+    "eq9": "Eq. 9 (the paper's)",
+    "max-weighted": "max_i w_i Q_i (the original code's rule, NOT Eq. 9)",
+}
+"""How each rule is named to a user, wherever a run's rule is shown."""
 
 
 def composition(rule: str) -> Callable[[Array, object, float], Array]:

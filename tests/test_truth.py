@@ -16,7 +16,7 @@ from lab.env.game import N_OBJECTS, episode_returns
 from lab.env.vector import AutoresetMode, CollectVectorEnv
 from lab.loop import truth as truth_module
 from lab.loop.preferences import Preference
-from lab.loop.sources import load_source
+from lab.loop.sources import SKILLS, DQNSkills, load_source
 from lab.loop.truth import GRID, Play, Truth
 
 ORACLE = load_source("oracle")
@@ -164,24 +164,11 @@ def test_a_bad_play_is_refused_naming_it(bad, message: str) -> None:
         bad()
 
 
-class AllCellsAtOnce:
-    """The shipped skills, their value maps computed for all 58 cells of a layout at once."""
-
-    per_cell = False
-
-    def __init__(self) -> None:
-        self.skills = load_source("shipped")
-        self.names, self.tau = self.skills.names, self.skills.tau
-
-    def maps(self, layouts: np.ndarray) -> np.ndarray:
-        return self.skills.maps(layouts)
-
-    def describe(self) -> dict:
-        return self.skills.describe()
-
-
 def test_learned_skills_values_are_computed_only_where_the_greedy_policy_goes() -> None:
-    shipped, everywhere = Truth(load_source("shipped"), 300), Truth(AllCellsAtOnce(), 300)
+    shipped, everywhere = (
+        Truth(load_source("shipped"), 300),
+        Truth(DQNSkills(SKILLS, per_cell=False), 300),
+    )
     curves = [t.curve(PAPER.values(), PAPER.step_cost) for t in (shipped, everywhere)]
     np.testing.assert_array_equal(*curves)
     assert shipped.value_maps.known.mean() < 0.3  # about 11 of a layout's 58 cells

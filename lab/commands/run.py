@@ -146,6 +146,10 @@ def main(settings: RunSettings) -> None:
             runs.close()
     params = params_text(runs.bandits[0].params)
     print(f"{spec.bandit} ({params}), preset {spec.preset}, seed {spec.seed}: {runs.t} iterations")
+    acting = (
+        f"Boltzmann at tau {truth.policy_tau:g}" if truth.play.policy == "boltzmann" else "greedy"
+    )
+    print(f"  composed by {skills.RULE_NAMES[truth.play.rule]}, {acting}")
     oracle = runs.configs[0].get("oracle")
     if runs.t:
         result = runs.result(0)

@@ -160,6 +160,7 @@ def main(settings: SweepSettings) -> None:
 def write_results(settings: SweepSettings, results: list) -> None:
     """results.json and results.md, written whole or not at all; the table printed."""
     from lab.report.table import WEIGHTS_NOTE, markdown_table, settings_of
+    from skills import RULE_NAMES
 
     out = settings.directory
     rows = [s.as_json() for s in settings_of(results)]
@@ -167,8 +168,10 @@ def write_results(settings: SweepSettings, results: list) -> None:
     write_atomically(out / "results.json", json.dumps({"runs": runs, "settings": rows}, indent=2))
     table = settings_of(results, paper=True)
     seeds = ", ".join(map(str, settings.seeds))
+    play = "" if settings.compose == "eq9" else f", composed by {RULE_NAMES[settings.compose]}"
+    play += f", {settings.policy}" if settings.policy != "greedy" else ""
     lines = [
-        f"# Sweep: preset {settings.preset}, skills {settings.skills}",
+        f"# Sweep: preset {settings.preset}, skills {settings.skills}{play}",
         "",
         f"{len(table)} settings x seeds {seeds}, {settings.iterations} iterations each. Values "
         f"are mean ± std across seeds (ddof 0) of each run's last iteration. {WEIGHTS_NOTE}",

@@ -28,6 +28,7 @@ import viser
 import viser.uplot
 
 import bandits
+import skills
 from lab.env.game import ACTION_NAMES, OBJECTS
 from lab.gui import pictures
 from lab.gui.background_run import RunView
@@ -40,9 +41,6 @@ from lab.gui.session import Session
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
 from lab.loop.specs import params_text, tunable, value_text
 from lab.loop.truth import GRID
-
-RULE_NAMES = {"eq9": "Eq. 9", "max-weighted": "**max_i w_i Q_i** (the original code's, NOT Eq. 9)"}
-"""How the page names each composition rule (`skills.RULES`)."""
 
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
 PICK_PRESET = "(pick a preset)"
@@ -351,8 +349,8 @@ class Page:
         loading = f" · loading **{session.loading}** ..." if session.loading else ""
         self.skills_md.content = (
             f"{names} from **{session.skills_spec}**, tau {session.source.tau:g}, composed by "
-            f"{RULE_NAMES[session.rule]}; the oracle's truth over {len(session.truth.layouts)} "
-            f"layouts{loading}"
+            f"{skills.RULE_NAMES[session.rule]}; the oracle's truth over "
+            f"{len(session.truth.layouts)} layouts{loading}"
         )
 
     def _show_weights(self, session: Session) -> None:

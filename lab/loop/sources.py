@@ -53,11 +53,14 @@ class SkillSource(Protocol):
 
 
 class DQNSkills:
-    """Learned skills from a library: the shipped ones, or a directory of them."""
+    """Learned skills from a library: the shipped ones, or a directory of them. With
+    `per_cell=False` a truth computes their Q at every cell of its layouts at once (the way it
+    did before it asked only for the cells it visits: a baseline for tests and benchmarks)."""
 
-    per_cell = True
-
-    def __init__(self, names: tuple[str, ...], library: str | Path | None = None) -> None:
+    def __init__(
+        self, names: tuple[str, ...], library: str | Path | None = None, per_cell: bool = True
+    ) -> None:
+        self.per_cell = per_cell
         self.skills = [skills.load(Path(library) / n if library else n) for n in names]
         self.tau, _ = skills.check_compatible(self.skills)
         self.names = tuple(names)
