@@ -194,10 +194,11 @@ def test_ctrl_c_closes_the_recording_and_says_where_it_is(tmp_path):
         (("--skills", "/no/such/dir"), "--skills must be shipped, oracle or a skill directory"),
     ],
 )
-def test_run_mistakes_print_one_line_and_exit_2(args, message):
-    result = subprocess.run(
-        [sys.executable, "-m", "lab", "run", *args], capture_output=True, text=True, timeout=120
-    )
+def test_run_mistakes_print_one_line_and_exit_2(args, message, tmp_path):
+    """In a directory of its own: a recordings/ left by an earlier `lab run` (the README's first
+    command) is not what these mistakes are about."""
+    command = [sys.executable, "-m", "lab", "run", *args]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert result.returncode == 2 and message in result.stderr, result.stderr
     assert result.stderr.count("\n") == 1
 
