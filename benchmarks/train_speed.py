@@ -1,17 +1,25 @@
 """Training and inference speed of the skills on this machine.
 
-    python benchmarks/train_speed.py [--task purple_circle] [--steps N] [--skip-training]
+    python benchmarks/train_speed.py [--task purple_circle] [--steps N] [--threads 1]
+                                     [--skip-training]
 
-1. Trains one skill exactly as the shipped ones were (`lab train --task TASK`, default
-   settings), reports env steps, updates and wall time, and scores it against the oracle:
-   goal <= 10 minutes (600 s) to success >= 99% and return >= 97% of optimal.
-2. Greedy inference at batch 256 of the skill network against a Nature-DQN CNN (the usual
+1. The cost of one update (batch 128: the target network on the next states, the online one on
+   the states, backward, Adam) reading frames through the tiles (`CellQNetwork.from_tiles`, as
+   training does) against reading the drawn frames (`forward`, as training did before), in the
+   same process, on the same batches.
+2. Trains one skill exactly as the shipped ones were (`lab train --task TASK`, default
+   settings), reports env steps, updates and wall time, and scores it against the oracle on
+   2,000 layouts it never saw: goal <= 300 s on one thread with success >= 99%, return >= 97% of
+   optimal and no greedy loop (an episode that reaches the step limit). The load average before
+   and after says how idle the machine was.
+3. Greedy inference at batch 256 of the skill network against a Nature-DQN CNN (the usual
    Atari network, 84 x 84 input) in the same run: goal >= 20,000 frames/s.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 
@@ -22,6 +30,8 @@ from torch import nn
 import skills
 from lab.commands import train
 from lab.env.game import draw_layouts, random_layouts
+from lab.env.vector import CollectVectorEnv
+from skills.train import soft_target
 
 
 class NatureCNN(nn.Module):
@@ -56,6 +66,36 @@ def frames_per_second(network: nn.Module, frames: torch.Tensor, seconds: float =
     return count / elapsed
 
 
+def update_milliseconds(tiled: bool, rounds: int = 150) -> float:
+    """The mean wall time of one soft-DQN update at batch 128, through the tiles or the frames."""
+    rng = np.random.default_rng(0)
+    layouts = random_layouts(rng, 4096)
+    online, target = skills.CellQNetwork(), skills.CellQNetwork()
+    optimiser = torch.optim.Adam(online.parameters(), lr=1e-3, fused=True)
+    tiles = torch.from_numpy(CollectVectorEnv.tiles)
+
+    def q(network: skills.CellQNetwork, states: np.ndarray) -> torch.Tensor:
+        if tiled:
+            return network.from_tiles(torch.from_numpy(CollectVectorEnv.tile_map(states)), tiles)
+        return network(torch.from_numpy(draw_layouts(states)))
+
+    def update() -> None:
+        batch = layouts[rng.integers(0, len(layouts), 256)]
+        with torch.no_grad():
+            y = soft_target(q(target, batch[128:]), 0.05)
+        loss = nn.functional.smooth_l1_loss(q(online, batch[:128])[:, 0], y)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+
+    for _ in range(10):
+        update()
+    start = time.perf_counter()
+    for _ in range(rounds):
+        update()
+    return (time.perf_counter() - start) / rounds * 1e3
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="purple_circle")
@@ -63,7 +103,14 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--skip-training", action="store_true", help="inference only")
     args = parser.parse_args()
+    with skills.use_threads(args.threads):
+        frames, tiled = update_milliseconds(tiled=False), update_milliseconds(tiled=True)
+    print(
+        f"one update, batch 128, {args.threads} thread(s): through the frames {frames:.1f} ms, "
+        f"through the tiles {tiled:.1f} ms ({frames / tiled:.2f}x)"
+    )
     if not args.skip_training:
+        load_before = os.getloadavg()[0]
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
             train.main(
@@ -72,11 +119,15 @@ def main() -> None:
             wall = time.perf_counter() - start
             skill = skills.load(f"{out}/{args.task}")
         scores, record = skill.metadata["evaluation"], skill.metadata["training"]
-        quality = scores["success_rate"] >= 0.99 and scores["return_ratio"] >= 0.97
+        good = scores["success_rate"] >= 0.99 and scores["return_ratio"] >= 0.97
+        quality = good and not scores["loops"]
         print(
             f"training: {record['env_steps']} env steps, {record['updates']} updates, "
-            f"{wall:.0f} s wall with evaluation ({wall / 600:.2f} of the 600 s budget); "
-            f"quality {'met' if quality else 'MISSED'}; time {'met' if wall <= 600 else 'MISSED'}"
+            f"{wall:.0f} s wall with evaluation ({wall / 300:.2f} of the 300 s budget), load "
+            f"average {load_before:.2f} before and {os.getloadavg()[0]:.2f} after; success "
+            f"{scores['success_rate']:.2%}, return {scores['return_ratio']:.2%} of optimal, "
+            f"{scores['loops']} loops in {scores['layouts']} layouts: quality "
+            f"{'met' if quality else 'MISSED'}; time {'met' if wall <= 300 else 'MISSED'}"
         )
     frames = torch.from_numpy(draw_layouts(random_layouts(np.random.default_rng(0), 256)))
     with skills.use_threads(args.threads):

@@ -1,8 +1,9 @@
 """The skill library on disk: weights in .safetensors (no pickle), metadata in .json beside them.
 
-A skill NAME is the pair NAME.safetensors + NAME.json. `load("purple_circle")` takes a skill
-shipped inside this package (`skills/library/`); `load("some/dir/purple_circle")` (with or
-without a suffix) takes one from disk. The metadata records the task, tau, gamma, the reward
+A skill NAME is the pair NAME.safetensors + NAME.json. `load("purple_circle", tau=0.1)` takes a
+skill shipped inside this package, found by its task and tau (`skills/library/tau-0.1/`; tau
+0.05 when not given); `load("some/dir/purple_circle")` (with or without a suffix) takes one from
+disk, and checks its tau if one is given. The metadata records the task, tau, gamma, the reward
 convention, the observation spec, the architecture, how it was trained (settings, steps, seed,
 the command), its evaluation scores, the package version and the weights' SHA-256, which `load`
 checks, so corrupt or truncated weights and metadata that do not match them are refused; so is
@@ -36,7 +37,9 @@ from skills.compose import compose
 from skills.network import Architecture, CellQNetwork
 
 LIBRARY = Path(__file__).parent / "library"
-"""Where the shipped skills lie."""
+"""Where the shipped skills lie: a directory per tau, `tau-0.05/purple_circle.safetensors`."""
+DEFAULT_TAU = 0.05
+"""The tau of a shipped skill loaded by its task alone."""
 REQUIRED = ("task", "tau", "gamma", "architecture", "observation", "weights_sha256")
 """The metadata keys every skill has."""
 KINDS: dict[str, tuple[type | tuple[type, ...], str]] = {
@@ -246,28 +249,42 @@ def save(skill: Skill, path: str | Path) -> Path:
     return weights
 
 
-def shipped() -> list[str]:
-    """The names of the skills shipped in this package."""
-    return sorted(p.stem for p in LIBRARY.glob("*.safetensors"))
+def shipped_taus() -> list[float]:
+    """The taus at which this package ships skills, ascending."""
+    return sorted(float(p.name.removeprefix("tau-")) for p in LIBRARY.glob("tau-*") if p.is_dir())
 
 
-def load(name_or_path: str | Path) -> Skill:
-    """A shipped skill by name, or a skill from a path (PATH, PATH.safetensors or PATH.json).
+def shipped(tau: float = DEFAULT_TAU) -> list[str]:
+    """The tasks of the skills shipped at `tau` (none if it ships none there)."""
+    return sorted(p.stem for p in _shipped_directory(tau).glob("*.safetensors"))
+
+
+def _shipped_directory(tau: float) -> Path:
+    return LIBRARY / f"tau-{tau:g}"
+
+
+def load(name_or_path: str | Path, tau: float | None = None) -> Skill:
+    """A shipped skill by task (at `tau`, default `DEFAULT_TAU`), or a skill from a path (PATH,
+    PATH.safetensors or PATH.json), whose tau must then be `tau` if that is given.
 
     Refused with a ValueError naming the file: metadata that is not a JSON object with the
     required keys of the right kinds, an unknown architecture, a task other than the files'
     name, weights whose SHA-256 differs from the metadata's, or that do not load into the
-    architecture as finite float32 tensors. FileNotFoundError if a file is missing.
+    architecture as finite float32 tensors, or another tau than `tau`. FileNotFoundError if a
+    file is missing or no skill of that task is shipped at that tau.
     """
     given = Path(name_or_path)
     is_name = given.name == str(name_or_path) and not given.suffix
-    if is_name and _paths(LIBRARY / given)[0].exists():
-        given = LIBRARY / given
+    at = DEFAULT_TAU if tau is None else tau
+    if is_name and _paths(_shipped_directory(at) / given)[0].exists():
+        given = _shipped_directory(at) / given
     weights, meta = _paths(given)
     if is_name and not weights.exists():
+        elsewhere = [f"{t:g}" for t in shipped_taus() if str(name_or_path) in shipped(t)]
+        also = f"; {name_or_path} is shipped at tau {', '.join(elsewhere)}" if elsewhere else ""
         raise FileNotFoundError(
-            f"no skill {str(name_or_path)!r}: shipped skills are {', '.join(shipped()) or 'none'}; "
-            f"or give a path to NAME.safetensors"
+            f"no skill {str(name_or_path)!r} at tau {at:g}: the skills shipped at tau {at:g} are "
+            f"{', '.join(shipped(at)) or 'none'}{also}; or give a path to NAME.safetensors"
         )
     for path in (weights, meta):
         if not path.exists():
@@ -306,6 +323,8 @@ def load(name_or_path: str | Path) -> Skill:
     except (SafetensorError, RuntimeError, ValueError) as error:
         said = " ".join(str(error).split())  # torch's message spans lines
         raise ValueError(f"skill weights {weights} do not load: {said}") from None
+    if tau is not None and not math.isclose(record["tau"], tau):
+        raise ValueError(f"skill {weights} was trained at tau {record['tau']:g}, not {tau:g}")
     return Skill(network, record)
 
 

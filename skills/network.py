@@ -7,6 +7,14 @@ alone the network barely tells an agent on its goal from an agent on another obj
 centring is folded into the first convolution (weights W / 255, bias b - 0.5 * sum W), which is
 the same function of the same parameters and saves two passes over every frame; the frame stays
 channels-last, which the convolution reads directly.
+
+Training reads frames through `from_tiles`: when a frame's board is a tiling by a few distinct
+tiles (the collect game's 15), the first convolution, which sees one cell at a time, needs to run
+once per tile, not once per cell, and its ReLU once per tile too; the 3 x 3 convolution is then
+a sum, over a cell's 9 neighbour positions, of what the tile there adds from that position (a
+table of 9 x 15 rows, `embedding_bag`); the linear layers are the same. It is the same function
+of the same parameters, up to float rounding (the tests check it against `forward` on the drawn
+frames), so its gradients are those of the pixel network, at a fraction of the cost.
 """
 
 from __future__ import annotations
@@ -128,7 +136,63 @@ class CellQNetwork(nn.Module):
         a = self.architecture
         rows, cols = a.grid
         crop = frames[:, a.margin : a.margin + rows * a.cell, a.margin : a.margin + cols * a.cell]
-        x = crop.float().permute(0, 3, 1, 2)
+        return self.board(self._cells(crop))
+
+    def from_tiles(self, maps: torch.Tensor, tiles: torch.Tensor) -> torch.Tensor:
+        """Q-values [B, actions] of the frames whose boards show `tiles` (uint8 [K, cell, cell,
+        C]) as `maps` (int [B, rows, cols], indices into `tiles`) says: `forward` of them."""
+        a = self.architecture
+        tile_shape = (a.cell, a.cell, a.frame[2])
+        if tuple(tiles.shape[1:]) != tile_shape or tuple(maps.shape[1:]) != a.grid:
+            raise ValueError(
+                f"tiles {tuple(tiles.shape)} and maps {tuple(maps.shape)} do not fit {a}: tiles "
+                f"[K, {a.cell}, {a.cell}, {a.frame[2]}] and maps [B, {a.grid[0]}, {a.grid[1]}]"
+            )
+        per_tile = self._cells(tiles)[:, :, 0, 0].relu()  # [K, channels[0]]
+        conv = self.board[1]
+        # What a tile adds to a cell's 3 x 3 convolution from each neighbour position [9, K, out];
+        # a position off the board (the convolution's zero padding) adds nothing.
+        added = torch.einsum("kc,ocij->ijko", per_tile, conv.weight).reshape(9, len(tiles), -1)
+        width = added.shape[2]
+        added = torch.cat([added, added.new_zeros(9, 1, width)], dim=1).reshape(-1, width)
+        x = NeighbourSum.apply(added, self._neighbours(maps, len(tiles)))
+        x = (x + conv.bias).view(len(maps), -1, width).transpose(1, 2)
+        return self.board[2:](x)
+
+    @staticmethod
+    def _neighbours(maps: torch.Tensor, n_tiles: int) -> torch.Tensor:
+        """For each cell of maps [B, rows, cols], the rows of the `added` table its 3 x 3
+        neighbourhood picks [B * rows * cols, 9]: position p's tile t is row p * (K + 1) + t,
+        and a position off the board is tile K."""
+        rows, cols = maps.shape[1:]
+        padded = nn.functional.pad(maps, (1, 1, 1, 1), value=n_tiles)
+        around = [padded[:, i : i + rows, j : j + cols] for i in range(3) for j in range(3)]
+        offsets = torch.arange(9) * (n_tiles + 1)
+        return (torch.stack(around, dim=-1) + offsets).reshape(-1, 9)
+
+    def _cells(self, pixels: torch.Tensor) -> torch.Tensor:
+        """The first convolution of uint8 pixels [B, H, W, C], their centring folded into it."""
         weight = self.cells.weight / 255.0
         bias = self.cells.bias - 0.5 * self.cells.weight.sum(dim=(1, 2, 3))
-        return self.board(nn.functional.conv2d(x, weight, bias, stride=a.cell))
+        x = pixels.float().permute(0, 3, 1, 2)
+        return nn.functional.conv2d(x, weight, bias, stride=self.architecture.cell)
+
+
+class NeighbourSum(torch.autograd.Function):
+    """out[n] = sum over j of table[rows[n, j]]: a bag sum whose gradient is added up row by row
+    (`index_add_`, one pass per neighbour position) instead of sorted as `embedding_bag`'s is,
+    which took 8 ms of a 20 ms update."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(rows)
+        ctx.table_shape = table.shape
+        return nn.functional.embedding_bag(rows, table, mode="sum")
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:
+        (rows,) = ctx.saved_tensors
+        table = grad.new_zeros(ctx.table_shape)
+        for position in range(rows.shape[1]):
+            table.index_add_(0, rows[:, position], grad)
+        return table, None

@@ -1,9 +1,9 @@
-"""Replay memory of transitions, kept as compact states when the env can draw them.
+"""Replay memory of transitions, kept as compact states when the env can picture them.
 
-An env that exposes `state` (its games' compact states, [N, ...]) and `draw(states)` (their
-frames) is remembered by states: a transition of the collect game is 7 + 7 cells (uint8), an
-action, a reward and a flag, 27 bytes, so a million transitions fit in 27 MB, and the frames
-of a sampled batch are drawn when it is sampled. Any other pixel env is remembered by its frames.
+An env that exposes `state` (its games' compact states, [N, ...]) and the tiles its frames are
+made of is remembered by states: a transition of the collect game is 7 + 7 cells (uint8), an
+action, a reward and a flag, 27 bytes, so a million transitions fit in 27 MB, and a sampled
+batch is pictured when it is sampled. Any other pixel env is remembered by its frames.
 """
 
 from __future__ import annotations

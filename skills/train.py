@@ -72,6 +72,7 @@ LIMITS = {
     "tau": Limit(1e-6, 1e6, whole=False),
     "gamma": Limit(0.0, 1.0, whole=False, above_low=True),
     "learning_rate": Limit(0.0, 1.0, whole=False, above_low=True),
+    "learning_rate_end": Limit(0.0, 1.0, whole=False, above_low=True),
     "batch_size": Limit(1, 65536),
     "buffer_size": Limit(1, 10**8),
     "learning_starts": Limit(0, 10**10),
@@ -116,7 +117,11 @@ class TrainSettings:
     gamma: float = 1.0
     """discount; 1 makes Eq. 9 composition exact"""
     learning_rate: float = 1e-3
-    """Adam step size"""
+    """Adam step size at the first update"""
+    learning_rate_end: float = 1e-4
+    """Adam step size at the last step: it falls linearly from `learning_rate` (a constant
+    1e-3 left one run of seed 0 with its TD loss high to the end and 310 greedy loops in 2,000
+    layouts)"""
     batch_size: int = 128
     """transitions per update"""
     buffer_size: int = 1_000_000
@@ -166,6 +171,10 @@ class TrainSettings:
         """Steps of the batched env in all: `steps` / `envs`, rounded up."""
         return -(-self.steps // self.envs)
 
+    def learning_rate_at(self, step: int) -> float:
+        progress = min(step / self.steps, 1.0)
+        return self.learning_rate + progress * (self.learning_rate_end - self.learning_rate)
+
     def epsilon(self, step: int) -> float:
         decay = max(self.epsilon_fraction * self.steps, 1.0)
         progress = min(step / decay, 1.0)
@@ -199,16 +208,17 @@ def train(
 class Experience:
     """Steps a batched env and remembers its transitions in a replay buffer.
 
-    The env's compact states are remembered when it has `state` and `draw`, else its frames.
-    The step after an episode ended only starts the next episode (NEXT_STEP autoreset): it is
-    not a transition and is not stored. `terminated` is stored as the env reports it, so a
-    truncated episode's last transition bootstraps.
+    An env with `state`, `tiles` and `tile_map` (see `CellQNetwork.from_tiles`) is remembered by
+    its compact states and read through its tiles; any other by its frames. The step after an
+    episode ended only starts the next episode (NEXT_STEP autoreset): it is not a transition and
+    is not stored. `terminated` is stored as the env reports it, so a truncated episode's last
+    transition bootstraps.
     """
 
     def __init__(self, env: gym.vector.VectorEnv, capacity: int, seed: int) -> None:
         self.env = env
-        self.compact = hasattr(env, "state") and hasattr(env, "draw")
-        self.draw = env.draw if self.compact else np.asarray
+        self.tiled = all(hasattr(env, name) for name in ("state", "tiles", "tile_map"))
+        self.tiles = torch.from_numpy(np.asarray(env.tiles)) if self.tiled else None
         self.obs, _ = env.reset(seed=seed)
         self.state = self._state()
         self.memory = ReplayBuffer(capacity, self.state.shape[1:], self.state.dtype)
@@ -218,7 +228,13 @@ class Experience:
         """The returns of the last 100 episodes that ended."""
 
     def _state(self) -> np.ndarray:
-        return self.env.state if self.compact else np.asarray(self.obs)
+        return self.env.state if self.tiled else np.asarray(self.obs)
+
+    def q(self, network: CellQNetwork, states: np.ndarray) -> torch.Tensor:
+        """The network's Q-values [B, actions] of remembered states (or frames) [B, ...]."""
+        if self.tiled:
+            return network.from_tiles(torch.from_numpy(self.env.tile_map(states)), self.tiles)
+        return network(torch.from_numpy(states))
 
     def step(self, actions: np.ndarray) -> None:
         """One step of every game; its transitions go to memory."""
@@ -255,7 +271,7 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
     step, next_log = 0, LOG_EVERY
     while step < settings.steps:
         with torch.no_grad():
-            greedy = online(torch.from_numpy(np.asarray(experience.obs))).argmax(dim=1).numpy()
+            greedy = experience.q(online, experience.state).argmax(dim=1).numpy()
         explore = rng.random(settings.envs) < settings.epsilon(step)
         actions = np.where(explore, rng.integers(0, architecture.actions, settings.envs), greedy)
         experience.step(actions)
@@ -263,6 +279,8 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
         bar.update(settings.envs)
 
         if step >= settings.learning_starts:
+            for group in optimiser.param_groups:
+                group["lr"] = settings.learning_rate_at(step)
             credit += settings.updates_per_step
             while credit >= 1:
                 credit -= 1
@@ -297,22 +315,20 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
 
 
 def _update(
-    online: nn.Module,
-    target: nn.Module,
+    online: CellQNetwork,
+    target: CellQNetwork,
     optimiser: torch.optim.Optimizer,
     experience: Experience,
     rng: np.random.Generator,
     settings: TrainSettings,
 ) -> float:
     batch = experience.memory.sample(settings.batch_size, rng)
-    both = np.concatenate([batch.observations, batch.next_observations])
-    frames = torch.from_numpy(experience.draw(both))
-    now, after = frames[: settings.batch_size], frames[settings.batch_size :]
     with torch.no_grad():
-        value = soft_target(target(after), settings.tau)
+        value = soft_target(experience.q(target, batch.next_observations), settings.tau)
         keep = torch.from_numpy(~batch.terminated).float()
         y = torch.from_numpy(batch.rewards) + settings.gamma * keep * value
-    q = online(now).gather(1, torch.from_numpy(batch.actions)[:, None])[:, 0]
+    q = experience.q(online, batch.observations)
+    q = q.gather(1, torch.from_numpy(batch.actions)[:, None])[:, 0]
     loss = nn.functional.smooth_l1_loss(q, y)
     optimiser.zero_grad()
     loss.backward()

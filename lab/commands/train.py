@@ -80,7 +80,7 @@ class TrainSettings:
     """gradient updates per batched env step"""
     threads: int = shared("threads")
     """torch threads (1 is robust on a busy machine)"""
-    eval_layouts: int = field(default=1000, metadata={"range": (1, MAX_LAYOUTS)})
+    eval_layouts: int = field(default=2000, metadata={"range": (1, MAX_LAYOUTS)})
     """random layouts of the evaluation after training"""
     record: str = ""
     """if set, an .rrd file the training curves are logged to"""
@@ -139,7 +139,8 @@ def main(settings: TrainSettings) -> None:
         record, scores = skill.metadata["training"], skill.metadata["evaluation"]
         print(
             f"{task}: {record['env_steps']} env steps, {record['updates']} updates in "
-            f"{record['wall_seconds']:.0f} s; greedy success {scores['success_rate']:.1%}, mean "
+            f"{record['wall_seconds']:.0f} s; greedy success {scores['success_rate']:.1%} "
+            f"({scores['loops']} loops in {scores['layouts']} layouts), mean "
             f"return {scores['mean_return']:.4f} ({scores['return_ratio']:.1%} of optimal "
             f"{scores['optimal_mean_return']:.4f}), mean |Q - Q*| {scores['mean_abs_q_error']:.4f}"
         )

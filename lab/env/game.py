@@ -8,7 +8,9 @@ which is what makes the weighted composition of Eq. 9 exact (see `lab.oracle`).
 
 A layout is the compact state of a game: an int array of 7 board cells, the agent's first, then
 the objects' in the order of `OBJECTS`. `Games` plays N games and draws their frames in numpy
-from precomputed 8 x 8 pixel tiles, one per cell, inside a 2-pixel wall-coloured margin.
+from precomputed 8 x 8 pixel tiles, one per cell, inside a 2-pixel wall-coloured margin;
+`tile_maps` says which tile each cell shows (training reads frames through it, see
+`skills.CellQNetwork.from_tiles`).
 """
 
 from __future__ import annotations
@@ -80,6 +82,19 @@ def parse_task(task: str) -> tuple[str, ...]:
             f"each one of {', '.join(OBJECTS)}"
         )
     return tuple(name for name in OBJECTS if name in names)
+
+
+def check_tasks(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The skills to compose: two or more distinct single-object tasks, in the order given;
+    ValueError otherwise."""
+    unknown = [name for name in names if name not in OBJECTS]
+    if len(names) < 2 or unknown or len(set(names)) != len(names):
+        said = f"unknown {', '.join(unknown)}" if unknown else f"got {', '.join(names) or 'none'}"
+        raise ValueError(
+            f"--tasks must name two or more distinct skills, each one of {', '.join(OBJECTS)} "
+            f"({said})"
+        )
+    return tuple(names)
 
 
 def task_rewards(task: str) -> np.ndarray:
@@ -241,6 +256,24 @@ class Games:
     def _paint(self, games: np.ndarray, cells: np.ndarray, tiles: np.ndarray) -> None:
         rows, cols = np.divmod(cells, SIZE)
         self._cells[games, rows, :, cols] = TILES[tiles]
+
+
+BOARD_TILES = np.concatenate([TILES, np.full((1, TILE, TILE, 3), WALL_COLOUR, dtype=np.uint8)])
+"""Every tile a board cell can show: `TILES`, then a wall cell's (index 14)."""
+_BARE_BOARD = np.where(WALL.ravel(), len(TILES), BARE_TILES[-1])
+
+
+def tile_maps(layouts: np.ndarray) -> np.ndarray:
+    """Which of `BOARD_TILES` each cell of layouts [L, 7] shows, int64 [L, 10, 10]: a frame's
+    board (inside its margin) is exactly `BOARD_TILES[tile_maps(layouts)]` laid out cell by cell."""
+    layouts = np.asarray(layouts, dtype=np.int64).reshape(-1, 1 + N_OBJECTS)
+    games = np.arange(len(layouts))
+    maps = np.tile(_BARE_BOARD, (len(layouts), 1))
+    maps[games[:, None], layouts[:, 1:]] = np.arange(N_OBJECTS)
+    agents = layouts[:, 0]
+    under = maps[games, agents]
+    maps[games, agents] = AGENT_TILES[np.where(under < N_OBJECTS, under, -1)]
+    return maps.reshape(-1, SIZE, SIZE)
 
 
 def draw_layouts(layouts: np.ndarray) -> np.ndarray:

@@ -25,6 +25,7 @@ from gymnasium.vector.utils import batch_space
 
 from lab.env.collect import check_max_steps
 from lab.env.game import (
+    BOARD_TILES,
     FRAME_SHAPE,
     N_ACTIONS,
     N_OBJECTS,
@@ -34,6 +35,7 @@ from lab.env.game import (
     parse_task,
     random_layout,
     task_rewards,
+    tile_maps,
 )
 
 
@@ -56,8 +58,8 @@ class CollectVectorEnv(VectorEnv):
     "steps" [N] and "collected" [N]: the index in `lab.env.game.OBJECTS` of the object each game
     picked up this step, -1 where none; with gymnasium's masks "_steps" (every game) and
     "_collected" (the games that picked something up). `state` is the compact state: the
-    layouts [N, 7]; `draw` turns compact states back into frames (replay buffers store states,
-    not frames).
+    layouts [N, 7]; `draw` turns compact states back into frames, and `tile_map` into the index
+    of the tile in `tiles` that each board cell shows (replay buffers store states, not frames).
     """
 
     metadata = {  # noqa: RUF012
@@ -118,10 +120,18 @@ class CollectVectorEnv(VectorEnv):
         for rng, state in zip(self._rngs, states, strict=True):
             rng.bit_generator.state = state
 
+    tiles = BOARD_TILES
+    """The pixels uint8 [15, 8, 8, 3] of every tile a board cell can show."""
+
     @staticmethod
     def draw(states: np.ndarray) -> np.ndarray:
         """The frames [M, 84, 84, 3] of compact states [M, 7], exactly as observed."""
         return draw_layouts(states)
+
+    @staticmethod
+    def tile_map(states: np.ndarray) -> np.ndarray:
+        """Which of `tiles` each board cell of compact states [M, 7] shows, int64 [M, 10, 10]."""
+        return tile_maps(states)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None

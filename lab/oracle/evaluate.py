@@ -3,7 +3,8 @@
 - `play_greedy` plays a Q-function's greedy policy from fixed layouts in the batched env, one
   forward pass per step for all the games still going.
 - `evaluate_skill` scores a skill on layouts it did not train on: success (its goal object
-  picked up), mean return against the optimal mean return (shortest paths), and mean |Q - Q*|
+  picked up), greedy loops (episodes that reach the step limit without picking anything up),
+  mean return against the optimal mean return (shortest paths), and mean |Q - Q*|
   over every free cell and action, Q* from soft value iteration at the skill's tau and gamma.
 """
 
@@ -75,6 +76,7 @@ def evaluate_skill(
     return {
         "layouts": len(layouts),
         "success_rate": float(np.isin(collected, np.flatnonzero(rewards > 0)).mean()),
+        "loops": int((collected < 0).sum()),
         "mean_return": float(returns.mean()),
         "optimal_mean_return": float(optimal.mean()),
         "return_ratio": float(returns.mean() / optimal.mean()),
