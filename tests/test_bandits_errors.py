@@ -33,7 +33,7 @@ BAD_PARAMS = [
     ("hoo", {"max_depth": 0}, "max_depth must be an integer >= 1; got 0"),
     ("hoo", {"horizon": 2.5}, "horizon must be an integer >= 1; got 2.5"),
     ("zooming", {"min_radius": 0.0}, "min_radius must be a finite number > 0 and <= 1; got 0.0"),
-    ("zooming", {"n_skills": 3}, "zooming supports n_skills=2 only"),
+    ("zooming", {"n_skills": 11}, "zooming supports n_skills from 2 to 10"),
     ("lints", {"R": -0.01}, "R must be a finite number >= 0; got -0.01"),
     ("lints", {"delta": 1.0}, "delta must be a finite number > 0 and < 1; got 1.0"),
     ("lints", {"epsilon": 0.0}, "epsilon must be a finite number > 0 and <= 1; got 0.0"),
