@@ -9,11 +9,14 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 from lab.commands.settings import MAX_LAYOUTS, MAX_STEPS, check_ranges
+from lab.env.game import check_tasks
 
 if TYPE_CHECKING:
     from lab.loop.sources import SkillSource
     from lab.loop.truth import Play, Truth
 
+TASKS = ("purple_circle", "beige_square")
+"""The skills composed by default: `lab.loop.sources.SKILLS` (a test checks they agree)."""
 LAYOUTS = 15_000
 """The truth's default layouts: `lab.loop.truth.LAYOUTS` (a test checks they agree), written
 here so that `--help` need not load torch."""
@@ -25,9 +28,12 @@ class SkillSettings:
 
     skills: str = "shipped"
     """the skills: shipped (the learned DQN skills), oracle (their exact Q), or a directory"""
+    tasks: str = field(default=",".join(TASKS), metadata={"metavar": "TASK,TASK,..."})
+    """the skills composed, two or more of purple_circle, purple_square, beige_circle,
+    beige_square, blue_circle, blue_square, in the order of their weights"""
     tau: float | None = field(default=None, metadata={"range": (0.001, 10.0)})
-    """the skills' entropy temperature: the oracle's at any tau (default: the shipped skills',
-    0.05); learned skills must have been trained at it"""
+    """the skills' entropy temperature: the oracle's at any tau, the shipped skills' at 0.05
+    (the default) or 0.1; a directory's skills must have been trained at it"""
     truth_layouts: int = field(default=LAYOUTS, metadata={"range": (1, MAX_LAYOUTS)})
     """fixed random layouts behind the oracle's expected returns (kept on disk between runs)"""
     max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
@@ -38,6 +44,11 @@ class SkillSettings:
 
     def __post_init__(self) -> None:
         check_ranges(self)  # every field with a range, a subclass's too
+        check_tasks(self.task_names())
+
+    def task_names(self) -> tuple[str, ...]:
+        """The skills composed, in the order of their weights."""
+        return tuple(name.strip() for name in self.tasks.split(","))
 
     def play(self) -> Play:
         """Greedy on the composition rule."""
@@ -49,7 +60,7 @@ class SkillSettings:
         """The skills (`lab.loop.sources.load_source`)."""
         from lab.loop.sources import load_source
 
-        return load_source(self.skills, self.tau)
+        return load_source(self.skills, self.tau, self.task_names())
 
     def open_truth(self, source: SkillSource, say: Callable[[str], None] = print) -> Truth:
         """The truth about `source` for this play, kept in the user's cache between runs."""

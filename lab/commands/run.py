@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import bandits
-from lab.commands.agent import AgentSettings
+from lab.commands.agent import TASKS, AgentSettings
 from lab.commands.outputs import check_new, writing
 from lab.commands.settings import (
     MAX_ITERATIONS,
@@ -83,7 +83,10 @@ class RunSettings(AgentSettings):
     @property
     def path(self) -> Path:
         """Where the recording goes."""
-        return Path(self.out) if self.out else Path("recordings") / f"{self.spec().name}.rrd"
+        if self.out:
+            return Path(self.out)
+        tasks = "" if self.task_names() == TASKS else "-" + "+".join(self.task_names())
+        return Path("recordings") / f"{self.spec().name}{tasks}.rrd"
 
     def preference(self) -> str:
         """The preset's canonical text (`lab.loop.preferences`)."""
@@ -102,6 +105,11 @@ def epilog() -> str:
         params = (f"{k}={value_text(v)}" for k, v in settable(name).items())
         lines.append(f"  {name:9} {', '.join(params)}")
     return "\n".join(lines)
+
+
+def vector_text(weights: object) -> str:
+    """Weights as "(0.50, 0.30, 0.20)"."""
+    return "(" + ", ".join(f"{float(w):.2f}" for w in weights) + ")"
 
 
 def main(settings: RunSettings) -> None:
@@ -156,7 +164,16 @@ def main(settings: RunSettings) -> None:
         print(
             f"  mean reward {result.mean_reward:.4f}; final cumulative regret {result.regret:.2f}"
         )
-    if runs.t and oracle:
+    if runs.t and oracle and len(source.names) > 2:
+        print(
+            f"  skills {', '.join(source.names)}: best-weight estimate "
+            f"{vector_text(runs.bandits[0].best_weight())}; mean chosen w "
+            f"{vector_text(runs.weight_sums[:, 0] / runs.t)}\n  the oracle's best w* = "
+            f"{vector_text(oracle['best_weights'])}, the centre of the {len(oracle['tied'])} "
+            f"weights of the 0.1 simplex grid within a standard error of the best; expected "
+            f"return {oracle['best_mean_reward']:.4f} ± {oracle['best_standard_error']:.4f}"
+        )
+    elif runs.t and oracle:
         low, high = oracle["best_interval"]
         estimator = (
             "end of the most-played path" if spec.bandit in ("hoo", "zooming") else "best arm"

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from lab import write_atomically
-from lab.commands.agent import AgentSettings
+from lab.commands.agent import TASKS, AgentSettings
 from lab.commands.outputs import writing
 from lab.commands.settings import (
     MAX_ITERATIONS,
@@ -97,7 +97,8 @@ class SweepSettings(AgentSettings):
     @property
     def directory(self) -> Path:
         name = Path(self.skills).name if Path(self.skills).is_dir() else self.skills
-        play = [f"tau{self.tau:g}"] if self.tau is not None else []
+        play = ["+".join(self.task_names())] if self.task_names() != TASKS else []
+        play += [f"tau{self.tau:g}"] if self.tau is not None else []
         play += [self.compose] if self.compose != "eq9" else []
         play += [self.policy] if self.policy != "greedy" else []
         play += [f"ptau{self.policy_tau:g}"] if self.policy_tau is not None else []

@@ -38,7 +38,9 @@ def play_run(
     if truth.play.policy != "greedy":
         raise ValueError("the reference loop plays greedily; its truth must be the greedy one")
     rule = skills.composition(truth.play.rule)
-    bandit = bandits.make(spec.bandit, seed=spec.seed, **spec.params)
+    bandit = bandits.make(
+        spec.bandit, seed=spec.seed, **{"n_skills": len(source.names), **spec.params}
+    )
     preference = Preference(spec.preset, spec.seed)
     context_rng = np.random.default_rng([spec.seed, 1])
     env = gym.make(ENV_ID, task="|".join(source.names), max_steps=max_steps)
@@ -66,7 +68,7 @@ def play_run(
         ret = float(episode_returns(values[None], picked, steps, preference.step_cost)[0])
         bandit.update(w, ret, x)
         best = truth.best_mean_reward(values, preference.step_cost)
-        regret += best - truth.mean_return(w[0], values, preference.step_cost)
+        regret += best - truth.mean_return(w, values, preference.step_cost)
         returns.append(ret)
         regrets.append(regret)
         if recording:

@@ -33,6 +33,12 @@ def replicate_settings(config: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def best_vector(config: dict[str, Any]) -> tuple[float, ...] | None:
+    """The oracle's best weight vector of a run of more than two skills, from its /config."""
+    vector = config.get("oracle", {}).get("best_weights")
+    return tuple(float(w) for w in vector) if vector and len(vector) > 2 else None
+
+
 def interval(config: dict[str, Any]) -> tuple[float, float] | None:
     """The oracle's interval of weights tied for best, as a run's /config holds it."""
     low_high = config.get("oracle", {}).get("best_interval")
@@ -77,6 +83,8 @@ class RunResult:
     """the oracle's best w: the midpoint of the weights tied for best (context-free only)"""
     best_interval: tuple[float, float] | None = None
     """the weights tied for best, [low, high] (`lab.loop.truth.BestWeights`)"""
+    best_weights: tuple[float, ...] | None = None
+    """more than two skills: the oracle's best weight vector, the centre of those tied"""
     replicates: dict[str, Any] = field(default_factory=dict)
     """`replicate_settings` of its configuration: runs that agree on it and on preset, bandit
     and params are replicates"""
@@ -109,6 +117,7 @@ class RunResult:
             mean_weight=None if contextual or math.isnan(mean_weight) else mean_weight,
             best_weight=config.get("oracle", {}).get("best_weight"),
             best_interval=interval(config),
+            best_weights=best_vector(config),
             replicates=replicate_settings(config),
         )
 
@@ -127,4 +136,5 @@ class RunResult:
             "mean_weight": self.mean_weight,
             "best_weight": self.best_weight,
             "best_interval": self.best_interval,
+            "best_weights": self.best_weights,
         }

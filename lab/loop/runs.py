@@ -33,19 +33,25 @@ from bandits.arms import ArmsBandit
 from lab.env.game import episode_returns
 from lab.env.vector import CollectVectorEnv
 from lab.loop.preferences import Preference
-from lab.loop.results import RunResult, interval, regret_rates, replicate_settings
+from lab.loop.results import (
+    RunResult,
+    best_vector,
+    interval,
+    regret_rates,
+    replicate_settings,
+)
 from lab.loop.sources import SkillSource
 from lab.loop.specs import RunSpec
 from lab.loop.truth import GRID, Truth
 from lab.record.writer import RunRecording
 
 
-def derived(spec: RunSpec, preference: Preference) -> dict[str, Any]:
-    """Bandit parameters a run sets itself: a contextual bandit's context dimension is its
-    preset's."""
+def derived(spec: RunSpec, preference: Preference, n_skills: int) -> dict[str, Any]:
+    """Bandit parameters a run sets itself: the number of skills it composes, and a contextual
+    bandit's context dimension, its preset's."""
     if spec.bandit in bandits.CONTEXTUAL and preference.contextual:
-        return {"context_dim": preference.context_dim}
-    return {}
+        return {"n_skills": n_skills, "context_dim": preference.context_dim}
+    return {"n_skills": n_skills}
 
 
 class Runs:
@@ -68,7 +74,7 @@ class Runs:
         self.compose = skills.composition(truth.play.rule)
         self.preferences = [Preference(s.preset, s.seed) for s in specs]
         self.bandits = [
-            bandits.make(s.bandit, seed=s.seed, **{**derived(s, p), **s.params})
+            bandits.make(s.bandit, seed=s.seed, **{**derived(s, p, len(source.names)), **s.params})
             for s, p in zip(specs, self.preferences, strict=True)
         ]
         self.context_rngs = [np.random.default_rng([s.seed, 1]) for s in specs]
@@ -119,12 +125,16 @@ class Runs:
         if not preference.contextual:
             values, cost = preference.values(), preference.step_cost
             best = self.truth.best(values, cost)
+            grid = {"w": GRID.tolist()} if self.truth.n_skills == 2 else {}
             config["oracle"] = {
-                "w": GRID.tolist(),
+                **grid,
+                "weights": self.truth.weights.tolist(),
                 "mu": self.truth.curve(values, cost).tolist(),
                 "standard_error": self.truth.standard_errors(values, cost).tolist(),
                 "best_weight": best.midpoint,
                 "best_interval": [best.low, best.high],
+                "best_weights": list(best.centre),
+                "tied": [list(w) for w in best.tied],
                 "best_mean_reward": best.mean_reward,
                 "best_standard_error": best.standard_error,
             }
@@ -152,7 +162,7 @@ class Runs:
         values = np.stack([p.values(x) for p, x in zip(self.preferences, contexts, strict=True)])
         costs = np.array([p.step_cost for p in self.preferences])
         returns = episode_returns(values, collected, steps, costs)
-        self.truth.prepare(weights[0])
+        self.truth.prepare(weights.T)
         self.weight_sums += weights
         for i, (bandit, x) in enumerate(zip(self.bandits, contexts, strict=True)):
             w = weights[:, i]
@@ -164,7 +174,7 @@ class Runs:
                 if oracle
                 else self.truth.best_mean_reward(values[i], cost)
             )
-            self.regret[i] += best - self.truth.mean_return(w[0], values[i], cost)
+            self.regret[i] += best - self.truth.mean_return(w, values[i], cost)
             self.rewards[i].append(float(returns[i]))
             self.regrets[i].append(float(self.regret[i]))
             if self.recordings[i]:
@@ -234,9 +244,10 @@ class Runs:
         if snapshot and x is not None:
             recording.context(x)
             preference = self.preferences[i]
-            recording.oracle_curve(
-                GRID, self.truth.curve(preference.values(x), preference.step_cost)
-            )
+            if self.truth.n_skills == 2:
+                recording.oracle_curve(
+                    GRID, self.truth.curve(preference.values(x), preference.step_cost)
+                )
         if not self.batched:
             recording.flush()
 
@@ -317,6 +328,7 @@ class Runs:
             mean_weight=None if preference.contextual else float(self.weight_sums[0, i] / self.t),
             best_weight=self.configs[i].get("oracle", {}).get("best_weight"),
             best_interval=interval(self.configs[i]),
+            best_weights=best_vector(self.configs[i]),
             replicates=replicate_settings(self.configs[i]),
         )
 

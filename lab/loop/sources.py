@@ -17,13 +17,13 @@ from typing import Protocol
 import numpy as np
 
 import skills
-from lab.env.game import FREE_INDEX, N_FREE, task_rewards
+from lab.env.game import FREE_INDEX, N_FREE, check_tasks, task_rewards
 from lab.oracle.evaluate import q_maps
 from lab.oracle.exact import soft_value_iteration
 from skills.compose import check_tau
 
 SKILLS = ("purple_circle", "beige_square")
-"""The skills runs compose, in the order of their weights."""
+"""The skills runs compose unless told otherwise (`--tasks`), in the order of their weights."""
 
 
 class SkillSource(Protocol):
@@ -58,10 +58,17 @@ class DQNSkills:
     did before it asked only for the cells it visits: a baseline for tests and benchmarks)."""
 
     def __init__(
-        self, names: tuple[str, ...], library: str | Path | None = None, per_cell: bool = True
+        self,
+        names: tuple[str, ...],
+        library: str | Path | None = None,
+        per_cell: bool = True,
+        tau: float | None = None,
     ) -> None:
         self.per_cell = per_cell
-        self.skills = [skills.load(Path(library) / n if library else n) for n in names]
+        if library:
+            self.skills = [skills.load(Path(library) / n) for n in names]
+        else:
+            self.skills = [skills.load(n, tau=tau) for n in names]
         self.tau, _ = skills.check_compatible(self.skills)
         self.names = tuple(names)
         self.library = library
@@ -125,15 +132,36 @@ class OracleSkills:
         return {"source": "oracle", "tau": self.tau}
 
 
-def load_source(spec: str, tau: float | None = None) -> SkillSource:
-    """`shipped`, `oracle` or a library directory. The oracle's skills are at `tau` (default:
-    the shipped skills' tau); learned skills have the tau they were trained at, which `tau`,
+def load_source(
+    spec: str, tau: float | None = None, names: tuple[str, ...] = SKILLS
+) -> SkillSource:
+    """The skills of tasks `names`: `shipped`, `oracle` or a library directory. The oracle's
+    skills are at `tau` (default: `skills.DEFAULT_TAU`); the shipped ones are found by task and
+    tau (the same default); a directory's skills have the tau they were trained at, which `tau`,
     if given, must be."""
+    names = check_tasks(tuple(names))
     if spec == "oracle":
-        return OracleSkills(SKILLS, tau=skills.load(SKILLS[0]).tau if tau is None else tau)
-    if spec != "shipped" and not Path(spec).is_dir():
+        return OracleSkills(names, tau=skills.DEFAULT_TAU if tau is None else tau)
+    if spec == "shipped":
+        at = skills.DEFAULT_TAU if tau is None else tau
+        taus = skills.shipped_taus()
+        if not any(math.isclose(at, t) for t in taus):
+            raise ValueError(
+                f"no skills are shipped at tau {at:g} (they are at tau "
+                f"{', '.join(f'{t:g}' for t in taus)}): use --skills oracle --tau {at:g}, or "
+                f"skills trained at it (lab train --tau {at:g})"
+            )
+        at = next(t for t in taus if math.isclose(at, t))
+        missing = [name for name in names if name not in skills.shipped(at)]
+        if missing:
+            raise ValueError(
+                f"no {', '.join(missing)} skill is shipped at tau {at:g}; the shipped ones there "
+                f"are {', '.join(skills.shipped(at))}"
+            )
+        return DQNSkills(names, tau=at)
+    if not Path(spec).is_dir():
         raise ValueError(f"--skills must be shipped, oracle or a skill directory; got {spec!r}")
-    source = DQNSkills(SKILLS, library=None if spec == "shipped" else spec)
+    source = DQNSkills(names, library=spec)
     if tau is not None and not math.isclose(source.tau, tau):
         raise ValueError(
             f"the {spec} skills were trained at tau {source.tau:g}, not --tau {tau:g}: use "

@@ -1,12 +1,15 @@
-"""The truth about the skills a run composes: mu(w), the exact expected return of weight w, for
+"""The truth about the skills a run composes: mu(w), the exact expected return of weights w, for
 the policy the run actually plays, with its standard error and the weights tied for best.
 
 `Truth` takes the skills' value maps of `n_layouts` fixed random layouts (`ValueMaps`, kept on
-disk), and for any weight w of the first skill composes them by the run's rule (Eq. 9, or the
-original code's max-weighted rule) and plays the composed policy on every layout exactly: the
+disk), and for any weight vector w on the simplex (two skills: (w, 1 - w), w the first skill's
+weight) composes them by the run's rule (Eq. 9, or the original code's max-weighted rule) and
+plays the composed policy on every layout exactly: the
 greedy policy step by step (`lab.oracle.greedy_returns`), the Boltzmann policy as an absorbing
-Markov chain (`lab.oracle.boltzmann_outcomes`). Learned skills' maps are computed only at the
-cells the greedy policy visits (about 11 of a layout's 58 over all the weights of `GRID`); the
+Markov chain (`lab.oracle.boltzmann_outcomes`). It is tabulated at the weights of
+`weight_grid`: w = 0, 0.01, ..., 1 for two skills, the simplex grid of step 0.1 (the finite
+bandits' arms) for more. Learned skills' maps are computed only at the cells the greedy policy
+visits (about 11 of a layout's 58 over all the weights of `GRID`); the
 Boltzmann policy, which may visit any cell, takes them all. Each layout l gives the
 probability P_l(o) of collecting each object and the expected episode length E_l[steps]; the
 expected return under any object values v and step cost c is then linear in v:
@@ -15,8 +18,9 @@ expected return under any object values v and step cost c is then linear in v:
 
 so a context's mu(w, x) costs one dot product once the outcomes are known. The layouts are a
 sample: `standard_errors` gives mu's standard error over them, and `best` the weights whose
-mu is within one standard error of the best one's (of the paired difference, layout by layout),
-as an interval with its midpoint: on a plateau the best weight is that interval, not argmax.
+mu is within one standard error of the best one's (of the paired difference, layout by layout):
+for two skills an interval of w with its midpoint, for more the set of tied weight vectors and
+their centre. On a plateau the best weight is that set, not argmax.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 import skills
+from bandits.arms import weight_grid as simplex_grid
 from lab.env.game import (
     FREE_CELLS,
     N_ACTIONS,
@@ -46,7 +51,18 @@ from lab.oracle.exact import boltzmann_outcomes, greedy_returns
 from skills.compose import check_tau
 
 GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
-"""The weights w of the first skill at which the truth is tabulated: 0, 0.01, ..., 1."""
+"""The weights w of the first of two skills at which the truth is tabulated: 0, 0.01, ..., 1."""
+
+
+def weight_grid(n_skills: int) -> np.ndarray:
+    """The weight vectors [G, n_skills] the truth of `n_skills` skills is tabulated at: (w, 1 - w)
+    for w in `GRID` for two, the simplex grid of step 0.1 (`bandits.arms.weight_grid`: 66 vectors
+    for three skills, 3,003 for six) for more."""
+    if n_skills == 2:
+        return np.stack([GRID, 1.0 - GRID], axis=1)
+    return simplex_grid(n_skills)
+
+
 TRUTH_SEED = 2026
 LAYOUTS = 15_000
 """The default number of layouts: mu's standard error is then <= 0.002 at every w strictly
@@ -93,25 +109,45 @@ def cache_directory() -> Path:
 
 @dataclass(frozen=True)
 class BestWeights:
-    """The weights tied for best: every w on `GRID` whose mu is within one standard error (of
-    the paired difference) of the best's, as the interval [low, high] they span."""
+    """The weights tied for best: every weight vector of the grid whose mu is within one
+    standard error (of the paired difference) of the best's."""
 
-    low: float
-    high: float
+    tied: tuple[tuple[float, ...], ...]
+    """the tied weight vectors, in grid order"""
     mean_reward: float
     """mu at the best weight of the grid"""
     standard_error: float
     """mu's standard error there, over the truth's layouts"""
 
     @property
+    def low(self) -> float:
+        """The least first-skill weight tied for best (two skills: the interval's low end)."""
+        return min(w[0] for w in self.tied)
+
+    @property
+    def high(self) -> float:
+        return max(w[0] for w in self.tied)
+
+    @property
     def midpoint(self) -> float:
+        """The middle of [low, high]: two skills' best w."""
         return round((self.low + self.high) / 2, 4)
+
+    @property
+    def centre(self) -> tuple[float, ...]:
+        """The best weight vector: (midpoint, 1 - midpoint) for two skills, the mean of the tied
+        vectors for more (on the simplex, as they are)."""
+        if len(self.tied[0]) == 2:
+            return (self.midpoint, round(1.0 - self.midpoint, 4))
+        return tuple(round(float(v), 4) for v in np.mean(self.tied, axis=0))
 
 
 class Truth:
-    """mu(w) of the composed policy for two skills, over `n_layouts` fixed random layouts; see
-    the module docstring. `say` hears a line about the start-up's long part (the value maps,
-    under a minute with learned skills the first time, then read from `cache`)."""
+    """mu(w) of the composed policy of two or more skills, over `n_layouts` fixed random layouts;
+    see the module docstring. A weight is a vector of one weight per skill on the simplex, or,
+    for two skills, the first skill's weight w alone. `say` hears a line about the start-up's
+    long part (the value maps, under a minute with learned skills the first time, then read
+    from `cache`)."""
 
     def __init__(
         self,
@@ -122,10 +158,14 @@ class Truth:
         say: Callable[[str], None] = lambda line: None,
         cache: Path | None = None,
     ) -> None:
-        if len(source.names) != 2:
-            raise ValueError(f"runs compose two skills, got {len(source.names)}: {source.names}")
+        if len(source.names) < 2:
+            raise ValueError(f"runs compose two or more skills, got {list(source.names)}")
+        self.n_skills = len(source.names)
+        self.weights = weight_grid(self.n_skills)
+        """the weight vectors [G, n_skills] `curve` and `best` tabulate"""
         self.layouts = random_layouts(np.random.default_rng(TRUTH_SEED), n_layouts)
         self.tau, self.max_steps, self.play = source.tau, max_steps, play
+        self.source_names = tuple(source.names)
         self.policy_tau = play.tau if play.tau is not None else source.tau
         self._rule = skills.composition(play.rule)
         key = {"source": source.describe(), "names": source.names, "layouts": n_layouts}
@@ -138,12 +178,12 @@ class Truth:
                 f"the oracle's truth: value maps of {n_layouts} layouts (once for these skills"
                 f"{kept}) ..."
             )
-        self._means: dict[float, np.ndarray] = {}
-        self._grid: np.ndarray | None = None  # [len(GRID), layouts, 7] float32
-        self._grid_means: np.ndarray | None = None  # [len(GRID), 7]
+        self._means: dict[tuple[float, ...], np.ndarray] = {}
+        self._grid: np.ndarray | None = None  # [G, layouts, 7] float32
+        self._grid_means: np.ndarray | None = None  # [G, 7]
 
     def tabulate(self) -> None:
-        """Play every weight of `GRID` on every layout now (the start-up's long part, read from
+        """Play every weight of the grid on every layout now (the start-up's long part, read from
         the cache once it holds it), and say when it is done."""
         self._tabulated()
         self._say(f"the oracle's truth: ready in {time.monotonic() - self._start:.1f} s")
@@ -153,18 +193,36 @@ class Truth:
         """The skills' value maps of every layout [n_skills, layouts, 58, 5] (all computed)."""
         return self.value_maps.everywhere()
 
-    def per_layout(self, w: float) -> np.ndarray:
-        """Each layout's outcome at weight w [layouts, 7]: P(collect o) for the six objects,
+    def vector(self, w: float | Iterable[float]) -> np.ndarray:
+        """Weights as a vector [n_skills] (two skills: a number w is (w, 1 - w)); ValueError, with
+        the weights given, unless they are n_skills finite numbers >= 0 that sum to 1."""
+        array = np.asarray(w, dtype=np.float64)
+        if array.ndim == 0 and self.n_skills == 2:
+            array = np.array([float(array), 1.0 - float(array)])
+        if (
+            array.shape != (self.n_skills,)
+            or not np.isfinite(array).all()
+            or (array < 0).any()
+            or abs(array.sum() - 1.0) > 1e-9
+        ):
+            raise ValueError(
+                f"weights {np.asarray(w).tolist()} are not {self.n_skills} numbers >= 0 summing "
+                f"to 1, one per skill ({', '.join(self.source_names)})"
+            )
+        return array
+
+    def per_layout(self, w: float | Iterable[float]) -> np.ndarray:
+        """Each layout's outcome at weights w [layouts, 7]: P(collect o) for the six objects,
         then E[steps], of the composed policy the run plays."""
         out = np.zeros((len(self.layouts), N_OBJECTS + 1))
-        for part, outcomes in self._play(np.array([w], dtype=np.float64)):
+        for part, outcomes in self._play(self.vector(w)[None]):
             out[part] = outcomes[0]
         return out
 
     def _play(self, ws: np.ndarray) -> Iterator[tuple[slice, np.ndarray]]:
         """Each part of the layouts (`GAMES_AT_ONCE` games of them) and its outcomes at each
-        weight of `ws` [K, part, 7]; the greedy policy plays every weight at once, so that the
-        cells it visits first are computed together."""
+        weight vector of `ws` [K, n_skills]: [K, part, 7]; the greedy policy plays every weight
+        at once, so that the cells it visits first are computed together."""
         size = max(1, GAMES_AT_ONCE // len(ws))
         for start in range(0, len(self.layouts), size):
             part = slice(start, min(start + size, len(self.layouts)))
@@ -182,7 +240,7 @@ class Truth:
             else:
                 maps = self.value_maps.everywhere()[:, part]
                 for k, w in enumerate(ws):
-                    q = self._rule(maps, [w, 1.0 - w], self.tau)
+                    q = self._rule(maps, w, self.tau)
                     shares, steps = boltzmann_outcomes(q, layouts, self.policy_tau)
                     out[k, :, :N_OBJECTS], out[k, :, N_OBJECTS] = shares, steps
             yield part, out
@@ -191,45 +249,48 @@ class Truth:
         self, ws: np.ndarray, first: int, size: int, games: np.ndarray, cells: np.ndarray
     ) -> np.ndarray:
         """The composed Q-values [k, 5] of games `games` at free cells `cells`: game g plays
-        weight ws[g // size] on layout first + g % size."""
+        weights ws[g // size] on layout first + g % size."""
         k, layout = np.divmod(games, size)
-        weights = np.stack([ws[k], 1.0 - ws[k]])
-        return self._rule(self.value_maps.at(first + layout, cells), weights, self.tau)
+        return self._rule(self.value_maps.at(first + layout, cells), ws[k].T, self.tau)
 
-    def prepare(self, weights: Iterable[float]) -> None:
+    def prepare(self, weights: Iterable[float | Iterable[float]]) -> None:
         """Play every weight not seen yet on all layouts (together)."""
-        new = np.array(sorted({weight_key(w) for w in weights} - self._means.keys()))
-        if len(new):
+        keys = {weight_key(self.vector(w)) for w in weights}
+        new = sorted(keys - self._means.keys())
+        if new:
             sums = np.zeros((len(new), N_OBJECTS + 1))
-            for _, outcomes in self._play(new):
+            for _, outcomes in self._play(np.array(new, dtype=np.float64)):
                 sums += outcomes.sum(axis=1)
-            self._means.update(zip(new.tolist(), sums / len(self.layouts), strict=True))
+            self._means.update(zip(new, sums / len(self.layouts), strict=True))
 
-    def outcomes(self, w: float) -> tuple[np.ndarray, float]:
-        """P(collect object o) [6] and E[steps] of the composed policy at weight w."""
-        key = weight_key(w)
+    def outcomes(self, w: float | Iterable[float]) -> tuple[np.ndarray, float]:
+        """P(collect object o) [6] and E[steps] of the composed policy at weights w."""
+        key = weight_key(self.vector(w))
         if key not in self._means:
             self.prepare([key])
         means = self._means[key]
         return means[:N_OBJECTS], float(means[N_OBJECTS])
 
-    def mean_return(self, w: float, values: np.ndarray, step_cost: float) -> float:
+    def mean_return(
+        self, w: float | Iterable[float], values: np.ndarray, step_cost: float
+    ) -> float:
         shares, steps = self.outcomes(w)
         return float(shares @ (values + step_cost) - step_cost * steps)
 
     def _tabulated(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every weight of `GRID`: its outcomes' means [len(GRID), 7] (float64) and each
-        layout's [len(GRID), layouts, 7] (float32: standard errors and ties need no more).
-        Computed once, kept in the cache."""
+        """Every weight of the grid: its outcomes' means [G, 7] (float64) and each layout's
+        [G, layouts, 7] (float32: standard errors and ties need no more). Computed once, kept
+        in the cache."""
         if self._grid is None:
             play = json.dumps([asdict(self.play), self.max_steps]).encode()
             name = "grid-" + hashlib.sha256(play).hexdigest()[:16]
             means = self._cache.load(f"{name}-means") if self._cache else None
             grid = self._cache.load(f"{name}-layouts") if self._cache else None
             if means is None or grid is None:
-                sums = np.zeros((len(GRID), N_OBJECTS + 1))
-                grid = np.zeros((len(GRID), len(self.layouts), N_OBJECTS + 1), dtype=np.float32)
-                for part, outcomes in self._play(GRID.astype(np.float64)):
+                sums = np.zeros((len(self.weights), N_OBJECTS + 1))
+                shape = (len(self.weights), len(self.layouts), N_OBJECTS + 1)
+                grid = np.zeros(shape, dtype=np.float32)
+                for part, outcomes in self._play(self.weights):
                     sums += outcomes.sum(axis=1)
                     grid[:, part] = outcomes
                 means = sums / len(self.layouts)
@@ -238,7 +299,7 @@ class Truth:
                     self._cache.save(f"{name}-means", means)
                 self.value_maps.keep()
             self._grid_means, self._grid = means, grid
-            self._means.update((weight_key(w), m) for w, m in zip(GRID, means, strict=True))
+            self._means.update((weight_key(w), m) for w, m in zip(self.weights, means, strict=True))
         return self._grid_means, self._grid
 
     @staticmethod
@@ -247,18 +308,18 @@ class Truth:
         return np.append(np.asarray(values, dtype=np.float64) + step_cost, -step_cost)
 
     def curve(self, values: np.ndarray, step_cost: float) -> np.ndarray:
-        """mu at every weight of `GRID`: one product with the tabulated outcomes."""
+        """mu at every weight of the grid (`weights`): one product with the tabulated outcomes."""
         means, _ = self._tabulated()
         return means @ self._costs(values, step_cost)
 
     def standard_errors(self, values: np.ndarray, step_cost: float) -> np.ndarray:
-        """mu's standard error over the layouts at every weight of `GRID`."""
+        """mu's standard error over the layouts at every weight of the grid."""
         _, grid = self._tabulated()
         returns = grid @ self._costs(values, step_cost).astype(np.float32)
         return returns.std(axis=1, ddof=1) / np.sqrt(returns.shape[1])
 
     def best_mean_reward(self, values: np.ndarray, step_cost: float) -> float:
-        """The best mu on `GRID` (what regret is counted against)."""
+        """The best mu on the grid (what regret is counted against)."""
         return float(self.curve(values, step_cost).max())
 
     def best(self, values: np.ndarray, step_cost: float) -> BestWeights:
@@ -269,9 +330,13 @@ class Truth:
         top = int(mu.argmax())
         behind = returns[top] - returns  # [weights, layouts]: the best's lead, layout by layout
         se = behind.std(axis=1, ddof=1) / np.sqrt(returns.shape[1])
-        tied = GRID[mu.max() - mu <= se + 1e-12]
+        tied = self.weights[mu.max() - mu <= se + 1e-12]
         level_se = returns[top].std(ddof=1) / np.sqrt(returns.shape[1])
-        return BestWeights(float(tied.min()), float(tied.max()), float(mu[top]), float(level_se))
+        return BestWeights(
+            tuple(tuple(round(float(v), 10) for v in w) for w in tied),
+            float(mu[top]),
+            float(level_se),
+        )
 
 
 class ValueMaps:
@@ -328,9 +393,9 @@ class ValueMaps:
             self._kept = known
 
 
-def weight_key(w: float) -> float:
-    """A weight as the outcome table keys it (w and a float-noise copy of it share a row)."""
-    return round(float(w), 12)
+def weight_key(w: np.ndarray) -> tuple[float, ...]:
+    """A weight vector as the outcome table keys it (w and a float-noise copy share a row)."""
+    return tuple(round(float(v), 12) for v in w)
 
 
 class Cache:

@@ -18,9 +18,12 @@ episodes). Entities:
                               estimate of the best weight)
     /oracle/best_weight/{low,midpoint,high}  Scalars: the weights of the first skill tied for
                               best (within a standard error), logged with each iteration so that
-                              they draw as lines beside the estimates (context-free presets)
+                              they draw as lines beside the estimates (context-free presets);
+                              with more than two skills /oracle/best_weight/<skill> instead, the
+                              centre of the tied weight vectors
     /bandit/arms              BarChart: arm-selection counts (finite and contextual bandits), at
-                              abscissa w, each arm's first weight (a sweep: at each checkpoint)
+                              abscissa w, each arm's first weight (more than two skills: at the
+                              arm's index in the simplex grid; a sweep: at each checkpoint)
     /bandit/context           BarChart: the context x_t (contextual presets), on iterations that
                               record frames
     /bandit/hoo/tree          Boxes2D: HOO's nodes, interval [lo, hi) of w by depth, coloured by
@@ -69,12 +72,16 @@ def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blue
         ),
         rrb.TimeSeriesView(origin="/bandit/regret", name="cumulative regret"),
     ]
-    if not contextual:
+    if not contextual and len(skill_names) == 2:
         first = skill_names[0]
         estimates = [f"/bandit/estimate/{first}", f"/bandit/mean_weight/{first}"]
         view = rrb.TimeSeriesView(
             contents=[*estimates, "/oracle/best_weight/**"], name=f"best w of {first}"
         )
+        learning.insert(1, view)
+    elif not contextual:
+        contents = ["/bandit/mean_weight/**", "/oracle/best_weight/**"]
+        view = rrb.TimeSeriesView(contents=contents, name="mean chosen w and the best w")
         learning.insert(1, view)
     if bandit == "hoo":
         learning.append(rrb.Spatial2DView(origin="/bandit/hoo", name="HOO tree"))
@@ -147,7 +154,12 @@ class RunRecording:
             self.stream.log(entity, rr.SeriesLines(names=name), static=True)
         low_high = None if contextual else oracle.get("best_interval")
         self.best_weights = {}
-        if low_high:
+        if low_high and len(self.skills) > 2:
+            self.best_weights = dict(zip(self.skills, oracle["best_weights"], strict=True))
+            for name, w in self.best_weights.items():
+                line = rr.SeriesLines(names=f"oracle's best w, {name} {w:.2f}")
+                self.stream.log(f"/oracle/best_weight/{name}", line, static=True)
+        elif low_high:
             low, high = low_high
             self.best_weights = {"low": low, "midpoint": oracle["best_weight"], "high": high}
             for name, w in self.best_weights.items():
@@ -203,8 +215,11 @@ class RunRecording:
         self._scalar("/bandit/regret", regret)
 
     def arms(self, counts: np.ndarray, arms: np.ndarray) -> None:
-        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight."""
-        bars = rr.BarChart(np.asarray(counts, dtype=np.float64), abscissa=np.asarray(arms)[:, 0])
+        """Selection counts of the arms [n_arms, n_skills], one bar per arm at its first weight
+        (more than two skills: at its index)."""
+        arms = np.asarray(arms)
+        at = arms[:, 0] if arms.shape[1] == 2 else np.arange(len(arms), dtype=np.float64)
+        bars = rr.BarChart(np.asarray(counts, dtype=np.float64), abscissa=at)
         self.stream.log("/bandit/arms", bars)
 
     def context(self, x: np.ndarray) -> None:

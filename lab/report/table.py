@@ -202,7 +202,10 @@ def iterations_text(setting: SettingResults) -> str:
 
 
 def best_text(run: RunResult) -> str:
-    """The oracle's best w: the midpoint, and the interval of the weights tied for best."""
+    """The oracle's best w: the midpoint, and the interval of the weights tied for best (more
+    than two skills: the best weight vector)."""
+    if run.best_weights is not None:
+        return "(" + ", ".join(f"{w:.2f}" for w in run.best_weights) + ")"
     if run.best_interval is None:
         return f"{run.best_weight:.2f}"
     low, high = run.best_interval
@@ -211,7 +214,8 @@ def best_text(run: RunResult) -> str:
 
 WEIGHTS_NOTE = (
     "w is the first skill's weight. The oracle's best w is the middle of the weights whose "
-    "expected return is within one standard error of the best's (the interval beside it). The "
+    "expected return is within one standard error of the best's (the interval beside it; with "
+    "more than two skills, the centre of the tied weight vectors, one weight per skill). The "
     "bandit's own estimate is its most-played arm, or the end of its most-visited path for HOO "
     "and Zooming; the mean of the chosen weights is the paper's estimate."
 )
