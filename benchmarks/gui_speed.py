@@ -12,9 +12,9 @@ wait behind):
 1. frames/s: the changes of the frame image's `src` (each is a new frame shown) and of the value
    maps' image (redrawn every step: the agent's cell is outlined), counted by a
    MutationObserver over `--seconds`. Goal: >= 20 frames/s, with the value maps.
-2. weight-change latency, while the agent plays: from the keydown on the purple circle's weight
-   slider (Home / End in turn: w = 0.00 / 0.50, the beige square's weight staying 1) to the
-   moment the page shows the agent's next action chosen at the new w ("next: east (w = 0.00)").
+2. weight-change latency, while the agent plays: from the keydown on the slider of w (the
+   purple circle's weight; Home / End in turn: w = 0.00 / 1.00) to the moment the page shows
+   the agent's next action chosen at the new w ("next: east (w = 0.00)").
    That next action is the one the agent then takes. Goal: <= 100 ms, judged on the 90th
    percentile of `--changes` changes (median and max printed too).
 
@@ -115,8 +115,8 @@ def measure(page: Page, seconds: float, changes: int) -> tuple[list[int], list[f
     weight = slider(page, "purple_circle")
     weight.focus()
     latencies = []
-    for i in range(changes):  # w = 0.50 before and after: Home (w = 0.00), End (w = 0.50), ...
-        key, target = ("Home", "(w = 0.00)") if i % 2 == 0 else ("End", "(w = 0.50)")
+    for i in range(changes):  # Home (w = 0.00), End (w = 1.00), ...
+        key, target = ("Home", "(w = 0.00)") if i % 2 == 0 else ("End", "(w = 1.00)")
         page.evaluate(LATENCY_PROBE, target)
         weight.press(key)
         latencies.append(page.evaluate("() => window.__latency"))

@@ -49,12 +49,26 @@ SHOWN_T = "+(document.body.innerText.match(/t = (\\d+) \\/ 1000/) || [0, -1])[1]
 """JavaScript: the iteration t that the page's bandit-mode status shows (-1: none)."""
 # agent, purple_circle, purple_square, beige_circle, beige_square, blue_circle, blue_square
 LAYOUT = "22 27 88 18 72 81 11"
+W = "w (purple_circle); beige_square gets 1 - w"
+"""The one weight slider of two skills: the first skill's weight w."""
 
 
 def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+def start_lab_gui(argv: list[str]) -> tuple[subprocess.Popen, list[str]]:
+    """A real `lab gui` process started with `argv`, and its output up to the line that gives
+    its URL (the last line, if it got that far)."""
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    for line in process.stdout:
+        lines.append(line)
+        if line.startswith("lab gui: http://"):
+            break
+    return process, lines
 
 
 @pytest.fixture(scope="module")
@@ -150,10 +164,10 @@ def test_the_page_connects_and_tabs_agree_and_a_reload_resumes(browser, live, pa
     shows(page, "purple_circle, beige_square from oracle")
     assert page.locator("img").count() >= 3  # frame, value maps, HOO/arms panel
     other = open_page(browser, live.url)
-    slide(page, "beige_square", "Home")
+    slide(page, W, "End")
     shows(page, "w = 1.00 on the simplex")
     shows(other, "w = 1.00 on the simplex")
-    expect(control(other, "beige_square")).to_have_attribute("aria-valuenow", "0")
+    expect(control(other, W)).to_have_attribute("aria-valuenow", "1")
     other.reload()
     shows(other, "w = 1.00 on the simplex")
     np.testing.assert_array_equal(live.session.weights, [1.0, 0.0])
@@ -163,12 +177,11 @@ def test_the_page_connects_and_tabs_agree_and_a_reload_resumes(browser, live, pa
 def test_w_1_collects_the_purple_circle_and_w_0_the_beige_square(live, page):
     choose(page, "at episode end", "pause")
     slide(page, "speed (steps/s)", "End")
-    slide(page, "beige_square", "Home")  # w = 1
+    slide(page, W, "End")  # w = 1
     enter(page, "layout", LAYOUT, "Set layout")
     click(page, "Play")
     shows(page, "last episode 1: collected purple_circle")
-    slide(page, "beige_square", "End")
-    slide(page, "purple_circle", "Home")  # w = 0
+    slide(page, W, "Home")  # w = 0
     shows(page, "(w = 0.00)")
     click(page, "Restart")
     click(page, "Play")
@@ -279,26 +292,22 @@ def test_a_bad_entry_is_refused_with_a_message(live, page):
     np.testing.assert_array_equal(live.session.layout, layout)
     enter(page, "x[0:5]", "7, abc", "Set x[0:5]")
     shows(page, "Refused: x[0:5] takes 1 to 5 numbers in [0, 5]")
-    slide(page, "beige_square", "Home")
+    slide(page, W, "End")
     shows(page, "w = 1.00 on the simplex")
-    slide(page, "purple_circle", "Home")
-    shows(page, "Refused: the weights cannot all be 0; the agent keeps w = (1.00, 0.00)")
-    expect(control(page, "purple_circle")).to_have_attribute("aria-valuenow", "1")
+    box = page.locator("input.mantine-NumberInput-input").first  # beside the slider of w
+    box.fill("1.5")
+    box.press("Enter")
+    shows(page, "Refused: w, the weight of purple_circle (beige_square gets 1 - w), must be in")
+    shows(page, "got 1.5; it stays 1.00")
+    expect(control(page, W)).to_have_attribute("aria-valuenow", "1")
     np.testing.assert_array_equal(live.session.weights, [1.0, 0.0])
 
 
 def test_ctrl_c_stops_a_real_lab_gui(browser, request):
     port = free_port()
     argv = [sys.executable, "-m", "lab", "gui", "--skills", "oracle", "--truth-layouts", "50"]
-    process = subprocess.Popen(
-        [*argv, "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
+    process, lines = start_lab_gui([*argv, "--port", str(port)])
     try:
-        lines = []
-        for line in process.stdout:
-            lines.append(line)
-            if line.startswith("lab gui: http://"):
-                break
         url = lines[-1].split()[2]
         assert url.startswith("http://127.0.0.1:"), lines
         page = open_page(browser, url)

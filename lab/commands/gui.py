@@ -1,16 +1,23 @@
 """`lab gui`: the live web GUI (viser), where a person composes the skills by hand and watches.
 
-    lab gui [--host 127.0.0.1] [--port 8080] [--skills shipped|oracle|DIR] [--record FILE.rrd]
-            [--files recordings]
+    lab gui [--host 127.0.0.1] [--port 8080] [--skills shipped|oracle|DIR]
+            [--tasks purple_circle,beige_square] [--record FILE.rrd] [--files recordings]
 
-The page (`lab.gui`) shows: the skills composed; a weight slider per skill (normalised to the
-simplex, two skills read as one w, the first skill's) and tau; the preference (object values and
-step cost) with the exact oracle's mu(w) and best weight w*; a context x (drawn, a preset or its
-leading coordinates edited) with a contextual bandit's weight for it beside the oracle's w*(x);
-the composed agent playing live, greedy on Eq. 9, with the frame, the value maps, a 3-D board;
-and bandit mode: Algorithm 1 (`lab.loop.runs.Runs`) started from the page, its w_t, R_t, running
-mean and HOO tree growing live, recorded with `--record` (`lab.record.writer.RunRecording`).
-Ctrl-C stops the server, the run and its recording cleanly.
+It composes the skills of `--tasks`, two to six of the six objects' (in the order of their
+weights; the shipped skills are purple_circle and beige_square: other tasks take `--skills
+oracle` or a directory). The page (`lab.gui`) shows: the skills composed, in that order, and
+their tau; the manual weights and tau (two skills: one slider, the first skill's weight w, the
+second getting 1 - w; more: a slider per skill, normalised onto the simplex; a value outside
+[0, 1] is refused with a message); the preference (object values and step cost) with the exact
+oracle's numbers (two skills: the curve mu(w) and the best w* with its interval; more: mu at the
+weights, the best weight vector w* with mu(w*), how many grid weights tie with it, and the grid's
+five best); a context x (drawn, a preset or its leading coordinates edited) with a contextual
+bandit's weight for it beside the oracle's w*(x); the composed agent playing live, greedy on
+Eq. 9, with the frame, the value maps, a 3-D board; and bandit mode: Algorithm 1
+(`lab.loop.runs.Runs`, its bandit made for the number of skills) started from the page, each
+skill's w_t, R_t and the running mean growing live with HOO's tree or the arms' counts, recorded
+with `--record` (`lab.record.writer.RunRecording`); a bandit that refuses these skills says why
+in the page. Ctrl-C stops the server, the run and its recording cleanly.
 
 Only the browser that opened the printed URL may use the page: it carries a secret token, and
 the server refuses connections from other origins or hosts (`lab.gui.guard`). The page reads
@@ -99,9 +106,10 @@ def main(settings: GuiSettings) -> None:
 
         held.enter_context(skills.use_threads(settings.threads))
         print(
-            f"loading skills {settings.skills!r} and the oracle's truth over "
-            f"{settings.truth_layouts} layouts (under a minute the first time for these skills, "
-            f"then seconds: it is kept in {cache_directory()}) ...",
+            f"loading skills {settings.skills!r} ({', '.join(settings.task_names())}) and the "
+            f"oracle's truth over "
+            f"{settings.truth_layouts} layouts (the first time for these skills under a minute for "
+            f"two, longer for more; then seconds: it is kept in {cache_directory()}) ...",
             flush=True,
         )
         session, live = None, None
@@ -117,6 +125,7 @@ def main(settings: GuiSettings) -> None:
                 settings.tau,
                 cache_directory(),
                 settings.compose,
+                settings.task_names(),
             )
             live = LiveGui(session, settings.host, settings.port)
             if not is_loopback(settings.host):

@@ -22,9 +22,11 @@ class RunView:
 
     t: int
     weights: np.ndarray
+    """the weights w_t chosen [t, n_skills], one row an iteration"""
     rewards: np.ndarray
     regret: float
-    estimate: float | None
+    estimate: np.ndarray | None
+    """the bandit's best-weight estimate [n_skills] (None for a contextual bandit)"""
     info: dict[str, np.ndarray]
     choice: tuple[np.ndarray, np.ndarray] | None
     """(the context it was asked about, the contextual bandit's weight for it)"""
@@ -98,14 +100,14 @@ class BackgroundRun:
             self.lock.release()
 
     def _work(self) -> None:
-        weights: list[float] = []
+        weights: list[np.ndarray] = []
         try:
             while not self._stop.is_set() and self.runs.t < self.iterations:
                 if not self._go.wait(0.1) or self._stop.is_set():
                     continue
                 with self.lock:
                     self.runs.step_all()
-                    weights.append(float(self.runs.last_weights[0, 0]))
+                    weights.append(self.runs.last_weights[:, 0].copy())
                     self.view = self._view(weights)
         except Exception as error:  # shown in the page; the run ends, the GUI goes on
             self.error = f"the bandit run failed at iteration {self.runs.t}: {error!r}"
@@ -114,15 +116,15 @@ class BackgroundRun:
                 self.runs.close()
             self._done.set()
 
-    def _view(self, weights: list[float]) -> RunView:
+    def _view(self, weights: list[np.ndarray]) -> RunView:
         contextual = self.bandit.takes_context
         x = self.context
         return RunView(
             t=self.runs.t,
-            weights=np.array(weights),
+            weights=np.array(weights).reshape(len(weights), self.bandit.n_skills),
             rewards=np.array(self.runs.rewards[0]),
             regret=float(self.runs.regret[0]),
-            estimate=None if contextual else float(self.bandit.best_weight()[0]),
+            estimate=None if contextual else self.bandit.best_weight(),
             info={} if contextual and x is None else self.bandit.info(x if contextual else None),
             choice=(x, self.bandit.best_weight(x)) if contextual and x is not None else None,
         )

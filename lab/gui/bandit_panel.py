@@ -1,5 +1,7 @@
 """The Bandit mode panel's part of the session: Algorithm 1 started, paused and stopped from the
-page, in a `BackgroundRun`; a contextual run also answers the Context panel."""
+page, in a `BackgroundRun`, over the skills the page composes (the bandit made for their number,
+as `lab.loop.runs.Runs` makes it: a bandit that refuses it says why in the page); a contextual
+run also answers the Context panel."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import numpy as np
 import bandits
 from lab.gui.background_run import BackgroundRun
 from lab.gui.state import SessionState
-from lab.loop.preferences import preset_for
+from lab.loop.preferences import Preference, preset_for
+from lab.loop.runs import derived
 from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec, parse_params
 
@@ -29,9 +32,20 @@ class BanditPanel(SessionState):
         if int(seed) != seed or seed < 0 or int(iterations) != iterations or iterations < 1:
             raise ValueError(f"seed must be >= 0 and iterations >= 1, got {seed} and {iterations}")
         spec = RunSpec(bandit, parse_params(bandit, params), int(seed), preset_for(bandit))
-        bandits.make(spec.bandit, seed=spec.seed, **spec.params)  # refuses bad values now
+        n_skills = len(self.source.names)
+        given = {**derived(spec, Preference(spec.preset, spec.seed), n_skills), **spec.params}
+        try:  # as the run will make it: bad values, or too many skills for it, refused now
+            bandits.make(spec.bandit, seed=spec.seed, **given)
+        except ValueError:  # a bandit's own message names the value (n_skills too)
+            raise
+        except Exception as error:  # whatever else it raises: said in the page, which goes on
+            raise ValueError(
+                f"{spec.bandit} cannot run on these {n_skills} skills "
+                f"({', '.join(self.source.names)}): {error!r}"
+            ) from None
         record = self.next_record()
-        source = load_source(self.skills_spec)  # its own: the run's thread uses it
+        # its own skills (the run's thread uses them), the same tasks at the same tau
+        source = load_source(self.skills_spec, self.skills_tau, self.source.names)
         try:
             run = BackgroundRun(spec, source, self.truth, int(iterations), self.max_steps, record)
         except (RuntimeError, OSError) as error:  # Rerun: RuntimeError for a file it cannot make

@@ -1,6 +1,7 @@
 """The Context panel's part of the session: a context x (drawn, a preset, or its leading
 coordinates typed in), the hidden function's seed, and a contextual bandit's weight for x
-(from the run in Bandit mode or a saved state) beside the oracle's w*(x).
+(from the run in Bandit mode or a saved state, over as many skills as the page composes)
+beside the oracle's w*(x).
 
 The page reads and writes bandit states only inside the session's `files` directory (`lab gui
 --files`), by paths relative to it (`inside`), and replaces an existing file only when asked."""
@@ -146,6 +147,11 @@ class ContextPanel(SessionState):
             raise ValueError(
                 f"{path} holds a {bandit.name} bandit; the context panel needs a contextual one "
                 f"({', '.join(bandits.CONTEXTUAL)}) over {CONTEXT_DIM}-dim contexts"
+            )
+        if bandit.n_skills != len(self.source.names):
+            raise ValueError(
+                f"{path} holds a bandit over {bandit.n_skills} skills; the page composes "
+                f"{len(self.source.names)} ({', '.join(self.source.names)})"
             )
         self.loaded, self.context_bandit = bandit, "loaded"
         self.pref_seed = bandit.seed  # a run's hidden function is seeded like its bandit

@@ -1,5 +1,6 @@
 """`Page`: the page of `lab gui` (viser 1.1), its controls built once, and `show`, which pushes
-what the session changed to every open tab.
+what the session changed to every open tab. It composes the session's skills, two to six (`lab
+gui --tasks`), and says which, in the order of their weights, and their tau.
 
 A control's callback only puts the newest value into the page's `lab.gui.mailbox.Mailbox`, and
 only for a person's edit: a value the loop shows (`show`) fires no request back. Every tab sees
@@ -7,12 +8,15 @@ the one server-side state, so several tabs stay consistent and a browser that re
 the page as it is now. Control handles are named for what they are (`tau_input`,
 `preset_dropdown`, `frame_image`, ...), apart from the session values they show.
 
-Left: Skills, Manual weights, Preferences, Context. Right: Watch (the frame, scaled up by the
-browser pixel for pixel; the composed and per-skill value maps max_a Q(s, a) of the layout, the
-agent's cell outlined; the action, step count, return) and Bandit mode (w_t, R_t, the running
-mean; HOO's tree or the arms' selection counts). Centre: the board in 3-D, the composed values
-on its floor; it follows the agent a few times a second while playing (each update of the
-scene costs the browser a 3-D render, dear where WebGL runs in software), at once when paused.
+Left: Skills; Manual weights (two skills: one slider, the first skill's weight w, the second
+getting 1 - w; more: a slider per skill, normalised onto the simplex); Preferences (two skills:
+the oracle's mu(w) plotted, w* with its interval; more: mu at the weights, w* and the grid's best
+weights in a table; the words are `lab.gui.texts`'); Context. Right: Watch (the frame, scaled up
+by the browser pixel for pixel; the composed and per-skill value maps max_a Q(s, a) of the
+layout, the agent's cell outlined; the action, step count, return) and Bandit mode
+(`lab.gui.bandit_view`). Centre: the board in 3-D, the composed values on its floor; it follows
+the agent a few times a second while playing (each update of the scene costs the browser a 3-D
+render, dear where WebGL runs in software), at once when paused.
 """
 
 from __future__ import annotations
@@ -23,30 +27,32 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 import viser
 import viser.uplot
 
-import bandits
-import skills
-from lab.env.game import ACTION_NAMES, OBJECTS
+from lab.env.game import OBJECTS
 from lab.gui import pictures
-from lab.gui.background_run import RunView
+from lab.gui.bandit_view import BanditView
 from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
 from lab.gui.guard import Guard, guarded_viser_server
 from lab.gui.mailbox import Mailbox
-from lab.gui.pictures import Board, arms_picture, maps_picture, tree_picture
+from lab.gui.pictures import Board, maps_caption, maps_picture
 from lab.gui.preferences_panel import PREFERENCE_PRESETS
 from lab.gui.session import Session
+from lab.gui.texts import context_text, oracle_text, skills_text, status_text, weights_text
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
-from lab.loop.specs import params_text, tunable, value_text
 from lab.loop.truth import GRID
 
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
 PICK_PRESET = "(pick a preset)"
 # The panels' images (viser gives them an inline max-width) fill their panel's width, scaled
 # nearest-neighbour: the frame and the maps are sent at their own size, and show crisp and large.
-CSS = '<style>img[style*="max-width"] { width: 100%; image-rendering: pixelated; }</style>'
+CSS = (
+    '<style>img[style*="max-width"] { width: 100%; image-rendering: pixelated; }'
+    " td, th { padding: 0.05em 0.4em; white-space: nowrap; } </style>"  # tables: a row a line
+)
+WIDE_FROM = 5
+"""Skills from which the panels are made wider (their weight vectors fill a table's row)."""
 SHOWN_FIRST = {"skills", "weights", "curve", "context", "layout", "frame", "maps", "status"}
 SHOWN_FIRST |= {"messages", "sliders", "prefs", "context_controls"}
 """What a new page shows at once: all of it."""
@@ -56,11 +62,6 @@ if importlib.util.find_spec("cv2") is None:
     # that fails is searched for again every time, half a millisecond a frame. None in
     # sys.modules makes it fail at once, as it would anyway.
     sys.modules["cv2"] = None
-
-
-def default_params(bandit: str) -> str:
-    """The `NAME=VALUE, ...` text of the parameters a person tunes, at their defaults."""
-    return params_text(tunable(bandit))
 
 
 class Page:
@@ -83,6 +84,8 @@ class Page:
         gui.configure_theme(show_share_button=False)
         gui.add_html(CSS)
         gui.main_panel.dock_left()
+        if len(self.names) >= WIDE_FROM:
+            gui.main_panel.set_width(440)
         self._message_mds: dict[str, Any] = {}
         self._skills_controls(session)
         self._weights_controls(session)
@@ -92,13 +95,13 @@ class Page:
         with panel.add_tab("Watch"):
             self._watch_controls(session)
         with panel.add_tab("Bandit mode"):
-            self._bandit_controls()
+            self.bandit = BanditView(self.server, self.names, self._button)
+            self._message("bandit")
+        self.start_button, self.learning_plot = self.bandit.start_button, self.bandit.learning_plot
         panel.dock_right()
-        panel.set_width(340)
+        panel.set_width(420 if len(self.names) >= WIDE_FROM else 340)
         self.board = Board(self.server)
         self._board_at, self._board_floor, self._board_due = 0.0, False, False
-        self._plotted = 0.0
-        self._run_shown: tuple[RunView, str] | None = None
         session.changed |= SHOWN_FIRST
         self.show(session)
 
@@ -126,17 +129,39 @@ class Page:
         with gui.add_folder("Skills"):
             self.skills_md = gui.add_markdown("")
             self.skills_input = gui.add_text(
-                "skills", session.skills_spec, hint="shipped, oracle or DIR"
+                "skills",
+                session.skills_spec,
+                hint=f"shipped, oracle or DIR, with skills of {', '.join(self.names)}",
             )
             self._button("Load skills", "skills", lambda: self.skills_input.value)
             self._message("skills")
 
     def _weights_controls(self, session: Session) -> None:
+        """Two skills: one slider, the first skill's weight w; more: a slider a skill."""
         gui = self.server.gui
         with gui.add_folder("Manual weights"):
             self.weight_sliders = []
-            for i, name in enumerate(self.names):
-                slider = gui.add_slider(name, 0.0, 1.0, 0.01, float(session.raw_weights[i]))
+            if len(self.names) == 2:
+                first, second = self.names
+                slider = gui.add_slider(
+                    f"w ({first}); {second} gets 1 - w",
+                    0.0,
+                    1.0,
+                    0.01,
+                    float(session.weights[0]),
+                    hint=f"the weight of {first} in [0, 1]; {second}'s is 1 - w",
+                )
+                self._edit(slider, "w")
+                self.weight_sliders.append(slider)
+            for i, name in enumerate(self.names if len(self.names) > 2 else ()):
+                slider = gui.add_slider(
+                    name,
+                    0.0,
+                    1.0,
+                    0.01,
+                    float(session.raw_weights[i]),
+                    hint="in [0, 1]; the weights are these over their sum",
+                )
                 self._edit(slider, f"weight/{i}")
                 self.weight_sliders.append(slider)
             self.tau_input = gui.add_number("tau", session.tau, min=0.0, step=0.005)
@@ -160,13 +185,18 @@ class Page:
                 "step cost", session.step_cost, min=0.0, step=0.01
             )
             self._edit(self.step_cost_input, "step_cost")
-            self.curve_plot = gui.add_uplot(
-                (GRID, session.mu),
-                (viser.uplot.Series(label="w"), viser.uplot.Series(label="mu(w)", stroke="blue")),
-                title="oracle: mu(w)",
-                scales=pictures.curve_scales(session.mu),
-                aspect=1.6,
-            )
+            self.curve_plot = None  # mu(w) is a curve for two skills only
+            if len(self.names) == 2:  # the truth's grid is then (w, 1 - w) for w on GRID
+                self.curve_plot = gui.add_uplot(
+                    (GRID, session.mu),
+                    (
+                        viser.uplot.Series(label="w"),
+                        viser.uplot.Series(label="mu(w)", stroke="blue"),
+                    ),
+                    title=f"oracle: mu(w), w the weight of {self.names[0]}",
+                    scales=pictures.curve_scales(session.mu),
+                    aspect=1.6,
+                )
             self.curve_md = gui.add_markdown("")
             self._message("preferences")
 
@@ -207,9 +237,8 @@ class Page:
     def _watch_controls(self, session: Session) -> None:
         gui = self.server.gui
         self.frame_image = gui.add_image(session.obs[0], label="frame", format="png")
-        captions = " | ".join(("composed", *self.names))
         self.maps_image = gui.add_image(
-            maps_picture(session), label=f"max_a Q: {captions}", format="png"
+            maps_picture(session), label=maps_caption(self.names), format="png"
         )
         self.status_md = gui.add_markdown("")
         self._button("Play", "play", lambda: True)
@@ -239,47 +268,6 @@ class Page:
         self._button("Set layout", "layout", lambda: self.layout_input.value)
         self._message("watch")
 
-    def _bandit_controls(self) -> None:
-        gui = self.server.gui
-        self.algorithm_dropdown = gui.add_dropdown("algorithm", bandits.NAMES, initial_value="hoo")
-        self.params_input = gui.add_text("parameters", default_params("hoo"))
-        self.algorithm_dropdown.on_update(
-            lambda _: setattr(
-                self.params_input, "value", default_params(self.algorithm_dropdown.value)
-            )
-        )
-        self.run_seed_input = gui.add_number("seed", 0, min=0, step=1)
-        self.iterations_input = gui.add_number("iterations", 1000, min=1, step=1)
-        start = {
-            "bandit": lambda: self.algorithm_dropdown.value,
-            "params": lambda: self.params_input.value,
-            "seed": lambda: self.run_seed_input.value,
-            "iterations": lambda: self.iterations_input.value,
-        }
-        self.start_button = self._button(
-            "Start", "start_run", lambda: {k: get() for k, get in start.items()}
-        )
-        self._button("Pause run", "pause_run", lambda: True)
-        self._button("Resume run", "pause_run", lambda: False)
-        self._button("Stop run", "stop_run")
-        self.run_md = gui.add_markdown("No run yet: pick a bandit and press Start.")
-        self.learning_plot = gui.add_uplot(  # one point to start: uPlot never ranges empty data
-            (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)),
-            (
-                viser.uplot.Series(label="t"),
-                viser.uplot.Series(label="w_t", stroke="purple"),
-                viser.uplot.Series(label="R_t", stroke="lightgray"),
-                viser.uplot.Series(label="mean R", stroke="green", width=2),
-            ),
-            title="Algorithm 1: w_t, R_t, running mean",
-            scales={"x": viser.uplot.Scale(time=False)},
-            aspect=1.4,
-        )
-        self.bandit_image = gui.add_image(
-            np.full((20, 300, 3), 250, dtype=np.uint8), label="", format="png"
-        )
-        self._message("bandit")
-
     # -- showing -----------------------------------------------------------------------------
 
     def show(self, session: Session) -> None:
@@ -293,27 +281,28 @@ class Page:
                 self._board_due = True
                 self._board_floor |= bool(changed & {"maps", "layout"})
             if changed & {"frame", "status", "weights"}:
-                self.status_md.content = self._status(session)
+                self.status_md.content = status_text(session)
             if "skills" in changed:
-                self._show_skills(session)
-            if "curve" in changed:
+                self.skills_md.content = skills_text(session)
+            if "curve" in changed and self.curve_plot is not None:
                 self.curve_plot.data = (GRID, session.mu)
                 self.curve_plot.scales = pictures.curve_scales(session.mu)
             if changed & {"weights", "curve"}:
-                self._show_weights(session)
+                self.weights_md.content = weights_text(session)
+                self.curve_md.content = oracle_text(session)
             if changed & {"context", "curve"}:
-                self._show_context(session)
+                self.context_md.content = context_text(session)
             self._show_controls(session, changed)
             if "messages" in changed:
                 for section, markdown in self._message_mds.items():
                     said = session.messages.get(section, "")
                     markdown.content = f"**{said}**" if said.startswith("Refused") else said
-            run = session.run
-            if run and (self._run_shown != (run.view, run.state) or "bandit" in changed):
-                state_changed = self._run_shown is None or self._run_shown[1] != run.state
-                due = time.monotonic() - self._plotted >= PLOT_EVERY_S
+            run, shown = session.run, self.bandit.shown
+            if run and (shown != (run.view, run.state) or "bandit" in changed):
+                state_changed = shown is None or shown[1] != run.state
+                due = time.monotonic() - self.bandit.plotted >= PLOT_EVERY_S
                 if state_changed or due or "bandit" in changed:
-                    self._show_run(session)
+                    self.bandit.show(session)
         self._show_board(session)
 
     def _show_board(self, session: Session) -> None:
@@ -329,69 +318,14 @@ class Page:
         self.server.flush()
         self._board_at, self._board_floor, self._board_due = time.monotonic(), False, False
 
-    def _status(self, session: Session) -> str:
-        took = ACTION_NAMES[session.action] if session.action is not None else "-"
-        if session.over:
-            what = OBJECTS[session.collected] if session.collected >= 0 else "nothing"
-            now = f"episode over: collected **{what}** (w = {session.weights[0]:.2f})"
-        else:
-            now = f"next: **{ACTION_NAMES[session.next_action]}** (w = {session.weights[0]:.2f})"
-        state = "playing" if session.playing else "paused"
-        lines = [
-            f"step **{session.steps}** · took **{took}** · return **{session.ret:.2f}** · {state}",
-            now,
-            f"last {session.last_episode}" if session.last_episode else "no episode finished yet",
-        ]
-        return "\n\n".join(lines)
-
-    def _show_skills(self, session: Session) -> None:
-        names = ", ".join(f"**{name}**" for name in session.source.names)
-        loading = f" · loading **{session.loading}** ..." if session.loading else ""
-        self.skills_md.content = (
-            f"{names} from **{session.skills_spec}**, tau {session.source.tau:g}, composed by "
-            f"{skills.RULE_NAMES[session.rule]}; the oracle's truth over "
-            f"{len(session.truth.layouts)} layouts{loading}"
-        )
-
-    def _show_weights(self, session: Session) -> None:
-        w = session.weights
-        each = ", ".join(f"{name} {wi:.2f}" for name, wi in zip(self.names, w, strict=True))
-        self.weights_md.content = f"**w = {w[0]:.2f}** on the simplex: {each}; tau {session.tau:g}"
-        mu_w = session.mu[round(float(w[0]) * (len(GRID) - 1))]  # on the curve's 0.01 grid
-        best = session.best
-        self.curve_md.content = (
-            f"oracle: **w\\* = {best.midpoint:.2f}** (within a standard error of the best: "
-            f"[{best.low:.2f}, {best.high:.2f}]), mu(w\\*) = {best.mean_reward:.4f} ± "
-            f"{best.standard_error:.4f} · your w = {w[0]:.2f}: mu = {mu_w:.4f} (greedy, at the "
-            f"skills' tau {session.source.tau:g})"
-        )
-        self.curve_md.content += pictures.curve_note(session.mu, best.mean_reward)
-
-    def _show_context(self, session: Session) -> None:
-        best = session.oracle_for_context
-        oracle = (
-            f"**oracle** w\\*(x) = {best.midpoint:.2f} [{best.low:.2f}, {best.high:.2f}] "
-            f"(mu {best.mean_reward:.4f})"
-        )
-        if session.bandit_weight is None and session.context_bandit:
-            bandit = "**bandit**: asking ..."
-        elif session.bandit_weight is None:
-            bandit = "**bandit**: none yet (start linucb or lints in Bandit mode, or load a state)"
-        else:
-            live = session.context_bandit == "run"
-            source = session.run.bandit if live else session.loaded
-            where = f"{source.name}, {'live run' if live else 'loaded'}, t = {source.t}"
-            bandit = f"**bandit** ({where}) w = {session.bandit_weight[0]:.2f}"
-        mean = float(session.context.mean())
-        self.context_md.content = (
-            f"x: 100 numbers in [0, 5], mean {mean:.2f}\n\n{bandit} · {oracle}"
-        )
-
     def _show_controls(self, session: Session, changed: set[str]) -> None:
         """The controls whose values the session set itself (see `SessionState`)."""
         if "sliders" in changed:
-            for slider, raw in zip(self.weight_sliders, session.raw_weights, strict=True):
-                slider.value = float(raw)
+            if len(self.names) == 2:  # the one slider: w, the first skill's weight
+                self.weight_sliders[0].value = float(session.weights[0])
+            else:
+                for slider, raw in zip(self.weight_sliders, session.raw_weights, strict=True):
+                    slider.value = float(raw)
             self.tau_input.value = session.tau
         if changed & {"prefs", "preset"}:
             self.preset_dropdown.value = session.preset
@@ -407,36 +341,6 @@ class Page:
             self.layout_input.value = " ".join(str(cell) for cell in session.layout)
         if "skills" in changed:
             self.skills_input.value = session.skills_spec
-
-    def _show_run(self, session: Session) -> None:
-        run, view = session.run, session.run.view
-        self._run_shown, self._plotted = (view, run.state), time.monotonic()
-        t = np.arange(1, view.t + 1, dtype=np.float64)
-        mean = np.cumsum(view.rewards) / t
-        if view.t:
-            self.learning_plot.data = (t, view.weights, view.rewards, mean)
-        spec = run.spec
-        # as typed, in the person's order
-        params = ", ".join(f"{k}={value_text(v)}" for k, v in spec.params.items()) or "defaults"
-        lines = [
-            f"**{spec.bandit}** ({params}), {spec.preset}, seed {spec.seed}: "
-            f"**t = {view.t}** / {run.iterations}, {run.state}"
-        ]
-        if view.t:
-            lines.append(
-                f"mean R {mean[-1]:.4f} · last w {view.weights[-1]:.2f} · regret {view.regret:.2f}"
-                + (f" · estimate w = {view.estimate:.2f}" if view.estimate is not None else "")
-            )
-        lines.append(f"recording: {run.record}" if run.record else "not recorded (no --record)")
-        self.run_md.content = "\n\n".join(lines)
-        info, image = view.info, self.bandit_image
-        if spec.bandit == "hoo":
-            image.label = "HOO tree: cells of w by depth, shaded by mean (grey: unplayed)"
-            image.image = tree_picture(info)
-        elif "counts" in info:
-            where = np.asarray(info.get("arms", info.get("points")))[:, 0]
-            image.label = "selections per arm, at its w"
-            image.image = arms_picture(where, np.asarray(info["counts"]))
 
     def stop(self) -> None:
         """Stop the server (every tab loses its connection)."""

@@ -1,6 +1,7 @@
-"""What the page draws from the session's numbers: the value maps side by side, HOO's tree,
-the arms' selection counts (RGB arrays, `*_picture`), the board in the 3-D scene (`Board`) and
-the axes of the mu(w) plot (`curve_scales`).
+"""What the page draws from the session's numbers: the value maps side by side, HOO's tree and
+the arms' selection counts over two skills' w (RGB arrays, `*_picture`), the board in the 3-D
+scene (`Board`), the axes of two skills' mu(w) plot (`curve_scales`), and each skill's stroke
+in a plot of weights (`skill_stroke`).
 Values are coloured with the lab's one palette (`lab.record.palette`)."""
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ if TYPE_CHECKING:
 
 GAP = 4
 """Pixels between the value maps."""
+MAPS_A_ROW = 4
+"""Value maps side by side (the composed one, then a skill's each); more go on the next row."""
 FLOOR_SCALE = 4
 """The 3-D floor's image is the value map enlarged this many times (sharper in the scene)."""
 CURVE_DEPTH = 0.3
@@ -26,8 +29,8 @@ far below: max-weighted's w = 0 loops, and its curve would be a flat line at thi
 
 
 def maps_picture(session: Session) -> np.ndarray:
-    """The composed and per-skill value maps max_a Q side by side, on one colour scale, the
-    agent's cell outlined."""
+    """The composed and per-skill value maps max_a Q in rows of `MAPS_A_ROW`, left to right, on
+    one colour scale, the agent's cell outlined."""
     maps = [session.composed.max(axis=-1), *session.maps.max(axis=-1)]
     low, high = min(float(m.min()) for m in maps), max(float(m.max()) for m in maps)
     row, col = divmod(session.agent, SIZE)
@@ -38,8 +41,38 @@ def maps_picture(session: Session) -> np.ndarray:
             row * MAP_SCALE : (row + 1) * MAP_SCALE, col * MAP_SCALE : (col + 1) * MAP_SCALE
         ]
         cell[[0, -1], :] = cell[:, [0, -1]] = AGENT_COLOUR
-        tiles += [tile, np.full((tile.shape[0], GAP, 3), 255, dtype=np.uint8)]
-    return np.concatenate(tiles[:-1], axis=1)
+        tiles.append(tile)
+    side = tiles[0].shape[0]
+    across = min(len(tiles), MAPS_A_ROW)
+    blank = np.full((side, side, 3), 255, dtype=np.uint8)
+    tiles += [blank] * (-len(tiles) % across)  # the last row filled out with white
+    gap = np.full((side, GAP, 3), 255, dtype=np.uint8)
+    rows = []
+    for start in range(0, len(tiles), across):
+        parts = [p for tile in tiles[start : start + across] for p in (tile, gap)][:-1]
+        rows += [np.concatenate(parts, axis=1), np.full((GAP, rows_width(across, side), 3), 255)]
+    return np.concatenate(rows[:-1], axis=0).astype(np.uint8)
+
+
+def rows_width(across: int, side: int) -> int:
+    """The width of a row of `across` tiles `side` pixels wide, `GAP` between them."""
+    return across * side + (across - 1) * GAP
+
+
+def maps_caption(names: tuple[str, ...]) -> str:
+    """The value maps' label: what each tile is, in order (and how the rows go, if several)."""
+    captions = " | ".join(("composed", *names))
+    rows = f" (rows of {MAPS_A_ROW}, left to right)" if len(names) + 1 > MAPS_A_ROW else ""
+    return f"max_a Q: {captions}{rows}"
+
+
+def skill_stroke(name: str) -> dict[str, object]:
+    """How a skill's weight is drawn in a plot: its object's colour (beige darkened, to show on
+    white), solid for a circle, dashed for a square."""
+    colour, shape = name.split("_")
+    rgb = np.array(COLOURS[colour], dtype=float) * (0.7 if colour == "beige" else 1.0)
+    stroke = "#" + "".join(f"{int(c):02x}" for c in rgb)
+    return {"stroke": stroke, "width": 1.5, **({"dash": (6.0, 3.0)} if shape == "square" else {})}
 
 
 def tree_picture(info: dict[str, np.ndarray], width: int = 300) -> np.ndarray:

@@ -1,5 +1,7 @@
 """The Preferences panel's part of the session: the object values and step cost, and the exact
-oracle's mu(w) and w* under them."""
+oracle's mu and w* under them: mu at every weight vector of the truth's grid (`truth.weights`;
+for two skills the curve mu(w) on w = 0, 0.01, ..., 1), and at the manual weights (`oracle_at`),
+with their standard errors over the truth's layouts."""
 
 from __future__ import annotations
 
@@ -19,6 +21,10 @@ PREFERENCE_PRESETS = (
 )
 """The page's presets (`lab.loop.preferences`; the contextual ones follow the Context panel's
 x), and custom: values or step cost edited by hand."""
+
+
+KEPT_OUTCOMES = 16
+"""Weight vectors off the grid whose per-layout outcomes `oracle_at` keeps (each [layouts, 7])."""
 
 
 class PreferencesPanel(SessionState):
@@ -54,8 +60,27 @@ class PreferencesPanel(SessionState):
         self.changed.add("preset")
         self._curve()
 
+    def oracle_at(self, w: np.ndarray) -> tuple[float, float]:
+        """mu at weights w (on the simplex) under the values and step cost now, and its standard
+        error over the truth's layouts: the grid's numbers where w is on it, else w played on
+        every layout exactly (the outcomes kept, so a preference's change costs a product)."""
+        w = self.truth.vector(w)
+        rows = np.flatnonzero(np.abs(self.truth.weights - w).max(axis=1) < 1e-9)
+        if rows.size:
+            return float(self.mu[rows[0]]), float(self.mu_se[rows[0]])
+        key = tuple(np.round(w, 12))
+        if key not in self._outcomes:
+            if len(self._outcomes) >= KEPT_OUTCOMES:
+                self._outcomes.clear()
+            self._outcomes[key] = self.truth.per_layout(w)
+        costs = np.append(self.values + self.step_cost, -self.step_cost)
+        returns = self._outcomes[key] @ costs
+        spread = returns.std(ddof=1) if len(returns) > 1 else 0.0
+        return float(returns.mean()), float(spread / np.sqrt(len(returns)))
+
     def _curve(self) -> None:
-        """The oracle's mu(w) and w* under the values and step cost now."""
+        """The oracle's mu, its standard errors and w* under the values and step cost now."""
         self.mu = self.truth.curve(self.values, self.step_cost)
+        self.mu_se = self.truth.standard_errors(self.values, self.step_cost)
         self.best = self.truth.best(self.values, self.step_cost)
         self.changed.add("curve")

@@ -28,6 +28,7 @@ from lab.gui.skills_panel import SkillsPanel, load_skills
 from lab.gui.watch_panel import AT_END, BOARD_RATE, WatchPanel
 from lab.gui.weights_panel import WeightsPanel
 from lab.loop.preferences import Preference
+from lab.loop.sources import SKILLS
 
 
 class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPanel, BanditPanel):
@@ -35,7 +36,8 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
 
     Callers apply requests (`apply`, as the page's `Mailbox` holds them), let time pass (`tick`,
     `poll`) and read the attributes (`lab.gui.state.SessionState` lists them); `changed` names
-    the parts that changed since it was last cleared.
+    the parts that changed since it was last cleared. It composes the skills of `tasks` (two to
+    six, in the order of their weights; `lab gui --tasks`).
     """
 
     def __init__(
@@ -50,6 +52,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         skills_tau: float | None = None,
         cache: Path | None = None,
         rule: str = "eq9",
+        tasks: tuple[str, ...] = SKILLS,
     ) -> None:
         self.truth_layouts, self.max_steps = truth_layouts, check_max_steps(max_steps)
         self.skills_tau, self.cache = skills_tau, cache
@@ -60,18 +63,19 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.rng = np.random.default_rng(seed)
         self.changed, self.messages = set(), {}
         # Skills
-        self.skills_spec = skills_spec
+        self.skills_spec, self.tasks = skills_spec, tuple(tasks)
         self.source, self.truth = load_skills(
-            skills_spec, truth_layouts, max_steps, skills_tau, cache, rule
+            skills_spec, truth_layouts, max_steps, skills_tau, cache, rule, self.tasks
         )
         self._loading = None
         self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="load-skills")
-        # Manual weights
+        # Manual weights: equal (two skills: w = 0.5)
         self.raw_weights = np.full(len(self.source.names), 1.0)
         self.tau = self.source.tau
         # Preferences
         paper = Preference("paper", 0)
         self.preset, self.values, self.step_cost = "paper", paper.values(), paper.step_cost
+        self._outcomes = {}
         # Context
         self.pref_seed = 0
         self.context = Preference("paper-contextual", 0).context(self.rng)
@@ -105,6 +109,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         """Request name: (the page's section that shows its message, what applies it)."""
         return {
             "skills": ("skills", self.request_skills),
+            "w": ("weights", self.set_w),
             "weight": ("weights", self.set_weight),
             "tau": ("weights", self.set_tau),
             "preset": ("preferences", self.set_preset),

@@ -1,11 +1,12 @@
-"""The Skills panel's part of the session: other skills loaded in the background."""
+"""The Skills panel's part of the session: other skills (shipped, oracle or a directory) of the
+same tasks (`lab gui --tasks`) loaded in the background."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from lab.gui.state import SessionState
-from lab.loop.sources import SkillSource, load_source
+from lab.loop.sources import SKILLS, SkillSource, load_source
 from lab.loop.truth import Play, Truth
 
 
@@ -16,10 +17,12 @@ def load_skills(
     tau: float | None = None,
     cache: Path | None = None,
     rule: str = "eq9",
+    names: tuple[str, ...] = SKILLS,
 ) -> tuple[SkillSource, Truth]:
-    """The skills (`lab.loop.sources.load_source`, the oracle's at `tau`) and the truth about
-    them composed by `rule`, greedy (kept in `cache`), every weight of its grid played."""
-    source = load_source(spec, tau)
+    """The skills of tasks `names` (`lab.loop.sources.load_source`, the oracle's at `tau`) and
+    the truth about them composed by `rule`, greedy (kept in `cache`), every weight of its grid
+    played."""
+    source = load_source(spec, tau, names)
     truth = Truth(source, truth_layouts, max_steps, Play(rule=rule), cache=cache)
     truth.tabulate()
     return source, truth
@@ -29,7 +32,8 @@ class SkillsPanel(SessionState):
     """Load other skills (shipped, oracle or a directory) without stalling the live view."""
 
     def request_skills(self, spec: str) -> str:
-        """Load other skills in the background (shipped, oracle or a directory)."""
+        """Load other skills of the same tasks in the background (shipped, oracle or a
+        directory)."""
         if self.run and self.run.going:
             raise ValueError("a bandit run is going on these skills: stop it first")
         if self._loading:
@@ -43,6 +47,7 @@ class SkillsPanel(SessionState):
             self.skills_tau,
             self.cache,
             self.rule,
+            self.tasks,
         )
         self._loading = (spec, future)
         self.changed.add("skills")
@@ -60,6 +65,7 @@ class SkillsPanel(SessionState):
         (spec, future), self._loading = self._loading, None
         try:
             self.source, self.truth = future.result()
+            self._outcomes = {}
         except Exception as error:  # whatever a bad library does: shown, the old skills stay
             self.messages["skills"] = f"Refused: could not load skills {spec!r}: {error}"
         else:

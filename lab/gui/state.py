@@ -6,7 +6,7 @@ A panel reads another's derived values by name (`weights`, the manual weights on
 from weights_panel; `agent`, the agent's cell, from watch_panel), and a panel that changes what
 another shows calls that panel's update:
 
-    _curve()            preferences_panel   mu(w) and w* again, after the values or the skills
+    _curve()            preferences_panel   mu and w* again, after the values or the skills
     _decide()           watch_panel         the composed map and next action, after w or tau
     _start(layout)      watch_panel         a fresh episode on a layout
     _context_changed()  context_panel       the context's values and bandit weight again
@@ -35,10 +35,13 @@ class SessionState:
     values the session set itself: sliders (weights and tau), prefs (preset, values, step
     cost), preset (the preset alone), context_controls (seed, leading coordinates). A person's
     accepted edit is never echoed back into its control (while a slider is dragged, the echo
-    would be older than the slider); a refused weight snaps back.
+    would be older than the slider); a refused weight or tau snaps back.
     """
 
     # the session (session.py)
+    tasks: tuple[str, ...]
+    """the skills composed, in the order of their weights (`lab gui --tasks`, two to six; every
+    skill loaded is of these tasks, so the page's weight controls never change)"""
     changed: set[str]
     messages: dict[str, str]
     """the line each section of the page shows under its controls ("Refused: ..." or news)"""
@@ -71,7 +74,8 @@ class SessionState:
 
     # Manual weights (weights_panel.py)
     raw_weights: np.ndarray
-    """the sliders' values; `weights` puts them on the simplex"""
+    """one raw weight per skill (three or more skills: the sliders' values; two: (w, 1 - w));
+    `weights` puts them on the simplex"""
     tau: float
 
     # Preferences (preferences_panel.py)
@@ -80,9 +84,15 @@ class SessionState:
     """v(o) of each object, in the order of `lab.env.game.OBJECTS`"""
     step_cost: float
     mu: np.ndarray
-    """the oracle's mu(w) on `lab.loop.truth.GRID`"""
+    """the oracle's mu at each weight vector of `truth.weights` (two skills: (w, 1 - w) for w on
+    `lab.loop.truth.GRID`, so mu(w) is a curve; more: the simplex grid of step 0.1)"""
+    mu_se: np.ndarray
+    """mu's standard error over the truth's layouts, at each weight vector of `truth.weights`"""
     best: BestWeights
-    """the oracle's w* and mu(w*)"""
+    """the oracle's weights tied for best, w* (their midpoint, or centre) and mu there"""
+    _outcomes: dict[tuple[float, ...], np.ndarray]
+    """each layout's outcomes [layouts, 7] at weights off the grid, as `oracle_at` played them
+    (for the truth now: emptied when skills load)"""
 
     # Context (context_panel.py)
     pref_seed: int

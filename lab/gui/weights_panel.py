@@ -1,4 +1,9 @@
-"""The Manual weights panel's part of the session: a weight per skill, and tau."""
+"""The Manual weights panel's part of the session: the weights of the skills composed, and tau.
+
+Two skills take one number, the first skill's weight w (the second gets 1 - w: `set_w`); three
+or more take a raw weight per skill (`set_weight`), put on the simplex by `weights`. A value
+outside [0, 1] is refused with a message, and the control shows the weights kept again.
+"""
 
 from __future__ import annotations
 
@@ -7,20 +12,52 @@ import numpy as np
 from lab.gui.state import SessionState
 
 
+def vector_text(w: np.ndarray) -> str:
+    """A weight vector as "(0.50, 0.30, 0.20)"."""
+    return "(" + ", ".join(f"{float(v):.2f}" for v in w) + ")"
+
+
 class WeightsPanel(SessionState):
     """The weights set by hand (kept raw, shown on the simplex) and the composition's tau."""
 
     @property
     def weights(self) -> np.ndarray:
-        """The manual weights on the simplex."""
+        """The manual weights on the simplex, one per skill in the order of `tasks`."""
         return self.raw_weights / self.raw_weights.sum()
 
+    def weight_text(self, w: np.ndarray | None = None) -> str:
+        """Weights as the page writes them: "w = 0.50" (the first skill's) for two skills,
+        "w = (0.50, 0.30, 0.20)" for more; the manual weights if `w` is None."""
+        w = self.weights if w is None else np.asarray(w)
+        return f"w = {w[0]:.2f}" if len(w) == 2 else f"w = {vector_text(w)}"
+
+    def set_w(self, w: float) -> None:
+        """Two skills: the first skill's weight w, the second's 1 - w."""
+        if len(self.raw_weights) != 2:
+            raise ValueError(
+                f"one w is for two skills; these are {len(self.raw_weights)}: set each weight"
+            )
+        first, second = self.source.names
+        if not 0.0 <= w <= 1.0:  # NaN too
+            self.changed.add("sliders")  # back to the weights kept
+            raise ValueError(
+                f"w, the weight of {first} ({second} gets 1 - w), must be in [0, 1], got {w:g}; "
+                f"it stays {self.weights[0]:.2f}"
+            )
+        self.raw_weights = np.array([float(w), 1.0 - float(w)])
+        self._decide()
+
     def set_weight(self, i: int, value: float) -> None:
+        """Skill i's raw weight (the weights are then normalised to sum 1)."""
+        name = self.source.names[i]
+        if not 0.0 <= value <= 1.0:  # NaN too
+            self.changed.add("sliders")  # back to the weights kept
+            raise ValueError(
+                f"the weight of {name} must be in [0, 1], got {value:g}; the agent keeps "
+                f"{self.weight_text()}"
+            )
         raw = self.raw_weights.copy()
         raw[i] = value
-        if not 0.0 <= value <= 1.0:
-            self.changed.add("sliders")  # back to the weights kept
-            raise ValueError(f"a skill's weight must be in [0, 1], got {value}")
         if not raw.any():
             self.changed.add("sliders")
             shown = ", ".join(f"{w:.2f}" for w in self.weights)
@@ -30,6 +67,7 @@ class WeightsPanel(SessionState):
 
     def set_tau(self, tau: float) -> None:
         if not (np.isfinite(tau) and tau > 0):
+            self.changed.add("sliders")  # the control shows the tau kept again
             raise ValueError(f"tau must be a finite number > 0, got {tau}; it stays {self.tau:g}")
         self.tau = float(tau)
         self._decide()

@@ -1,0 +1,165 @@
+"""What the page of `lab gui` writes (markdown), from the session's numbers, for any number of
+skills: two skills' weights read as one w (the first skill's), more as a vector on the simplex.
+
+    skills_text   the skills composed, in the order of their weights, their tau and the rule
+    weights_text  the manual weights on the simplex, and tau
+    oracle_text   mu at the manual weights and w*: two skills, w* with its interval (the plot
+                  shows mu(w)); more, w* (the tied weights' centre), how many are tied, and the
+                  grid's best weights (`top_table`)
+    context_text  x, a contextual bandit's weight for it and the oracle's w*(x)
+    status_text   the agent's step, action, return
+    run_text      a bandit run: t, mean R, the last and the estimated weights, regret
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+import skills
+from lab.env.game import ACTION_NAMES, OBJECTS
+from lab.gui import pictures
+from lab.gui.weights_panel import vector_text
+from lab.loop.specs import value_text
+
+if TYPE_CHECKING:
+    from lab.gui.background_run import BackgroundRun
+    from lab.gui.session import Session
+
+TOP = 5
+"""Grid weights the table of the best shows (three or more skills)."""
+
+
+def skills_text(session: Session) -> str:
+    names = ", ".join(f"**{name}**" for name in session.source.names)
+    loading = f" · loading **{session.loading}** ..." if session.loading else ""
+    n = len(session.source.names)
+    return (
+        f"{n} skills, in the order of their weights: {names} from **{session.skills_spec}**, "
+        f"tau **{session.source.tau:g}**, composed by {skills.RULE_NAMES[session.rule]}; the "
+        f"oracle's truth over {len(session.truth.layouts)} layouts{loading}"
+    )
+
+
+def weights_text(session: Session) -> str:
+    w, names = session.weights, session.source.names
+    if len(w) == 2:
+        return (
+            f"**w = {w[0]:.2f}** on the simplex: {names[0]} w = {w[0]:.2f}, {names[1]} 1 - w = "
+            f"{w[1]:.2f}; tau {session.tau:g}"
+        )
+    each = ", ".join(f"{name} {wi:.2f}" for name, wi in zip(names, w, strict=True))
+    return (
+        f"**w = {vector_text(w)}** on the simplex (each slider over their sum): {each}; "
+        f"tau {session.tau:g}"
+    )
+
+
+def oracle_text(session: Session) -> str:
+    """The oracle's numbers under the preference now (see the module docstring)."""
+    w, best, tau = session.weights, session.best, session.source.tau
+    mu, se = session.oracle_at(w)
+    if len(w) == 2:
+        text = (
+            f"oracle: **w\\* = {best.midpoint:.2f}** (within a standard error of the best: "
+            f"[{best.low:.2f}, {best.high:.2f}]), mu(w\\*) = {best.mean_reward:.4f} ± "
+            f"{best.standard_error:.4f} · your w = {w[0]:.2f}: mu = {mu:.4f} ± {se:.4f} (greedy, "
+            f"at the skills' tau {tau:g})"
+        )
+        return text + pictures.curve_note(session.mu, best.mean_reward)
+    centre = np.array(best.centre)
+    mu_best, se_best = session.oracle_at(centre / centre.sum())
+    grid = len(session.truth.weights)
+    if len(best.tied) == 1:
+        tied = f"no other of the {grid} grid weights (step 0.1) is within a standard error of it"
+    else:
+        tied = (
+            f"**{len(best.tied)}** of the {grid} grid weights (step 0.1) tie with the best (mu "
+            f"within a standard error of its {best.mean_reward:.4f}); w\\* is their centre"
+        )
+    return "\n".join(
+        (
+            f"**oracle** (greedy, at the skills' tau {tau:g}):",
+            "",
+            f"- your **w = {vector_text(w)}: mu = {mu:.4f} ± {se:.4f}**",
+            f"- best **w\\* = {vector_text(centre)}**: mu(w\\*) = {mu_best:.4f} ± {se_best:.4f}",
+            f"- {tied}",
+            "",
+            top_table(session),
+        )
+    )
+
+
+def top_table(session: Session) -> str:
+    """The grid's `TOP` weight vectors by mu, best first, as a markdown table."""
+    mu, se, weights = session.mu, session.mu_se, session.truth.weights
+    tied = {tuple(np.round(w, 6)) for w in session.best.tied}
+    rows = [f"the grid's best {TOP} (w in the order above):", "", "| w | mu ± SE | tied |"]
+    rows.append("|:--|:-:|:-:|")
+    for k in np.argsort(-mu, kind="stable")[:TOP]:
+        mark = "yes" if tuple(np.round(weights[k], 6)) in tied else ""
+        rows.append(f"| {vector_text(weights[k])} | {mu[k]:.4f} ± {se[k]:.4f} | {mark} |")
+    return "\n".join(rows)
+
+
+def context_text(session: Session) -> str:
+    best = session.oracle_for_context
+    if session.truth.n_skills == 2:
+        oracle = (
+            f"**oracle** w\\*(x) = {best.midpoint:.2f} [{best.low:.2f}, {best.high:.2f}] "
+            f"(mu {best.mean_reward:.4f})"
+        )
+    else:
+        oracle = (
+            f"**oracle** w\\*(x) = {vector_text(best.centre)} (of {len(best.tied)} tied grid "
+            f"weight{'s' if len(best.tied) > 1 else ''}; mu {best.mean_reward:.4f})"
+        )
+    if session.bandit_weight is None and session.context_bandit:
+        bandit = "**bandit**: asking ..."
+    elif session.bandit_weight is None:
+        bandit = "**bandit**: none yet (start linucb or lints in Bandit mode, or load a state)"
+    else:
+        live = session.context_bandit == "run"
+        source = session.run.bandit if live else session.loaded
+        where = f"{source.name}, {'live run' if live else 'loaded'}, t = {source.t}"
+        bandit = f"**bandit** ({where}) {session.weight_text(session.bandit_weight)}"
+    mean = float(session.context.mean())
+    return f"x: 100 numbers in [0, 5], mean {mean:.2f}\n\n{bandit} · {oracle}"
+
+
+def status_text(session: Session) -> str:
+    took = ACTION_NAMES[session.action] if session.action is not None else "-"
+    if session.over:
+        what = OBJECTS[session.collected] if session.collected >= 0 else "nothing"
+        now = f"episode over: collected **{what}** ({session.weight_text()})"
+    else:
+        now = f"next: **{ACTION_NAMES[session.next_action]}** ({session.weight_text()})"
+    state = "playing" if session.playing else "paused"
+    lines = [
+        f"step **{session.steps}** · took **{took}** · return **{session.ret:.2f}** · {state}",
+        now,
+        f"last {session.last_episode}" if session.last_episode else "no episode finished yet",
+    ]
+    return "\n\n".join(lines)
+
+
+def run_text(session: Session, run: BackgroundRun) -> str:
+    view, spec = run.view, run.spec
+    # as typed, in the person's order
+    params = ", ".join(f"{k}={value_text(v)}" for k, v in spec.params.items()) or "defaults"
+    lines = [
+        f"**{spec.bandit}** ({params}), {spec.preset}, seed {spec.seed}: "
+        f"**t = {view.t}** / {run.iterations}, {run.state}"
+    ]
+    if view.t:
+        last = session.weight_text(view.weights[-1]).removeprefix("w = ")
+        estimate = (
+            f" · estimate {session.weight_text(view.estimate)}" if view.estimate is not None else ""
+        )
+        lines.append(
+            f"mean R {np.mean(view.rewards):.4f} · last w {last} · regret {view.regret:.2f}"
+            + estimate
+        )
+    lines.append(f"recording: {run.record}" if run.record else "not recorded (no --record)")
+    return "\n\n".join(lines)
