@@ -201,7 +201,9 @@ def arm_bars(settings: list[SettingRecordings], names: tuple[str, ...] = ()) -> 
         positions = np.arange(matrix.shape[1])
         ax.bar(positions, matrix.mean(axis=0), yerr=matrix.std(axis=0), capsize=2)
         labels, xlabel = arm_labels(s)
-        ax.set_xticks(positions, labels, rotation=90 if len(positions) > 12 else 0)
+        every = max(1, len(positions) // 24)  # at most about 24 labels: the simplex has many arms
+        shown = positions[::every]
+        ax.set_xticks(shown, [labels[i] for i in shown], rotation=90 if len(positions) > 12 else 0)
         setting = textwrap.fill(s.legend(False, names), LEGEND_WIDTH + 10)
         ax.set_title(f"{s.bandit} ({s.preset})\n{setting}", fontsize="medium")
         ax.set(xlabel=xlabel, ylabel="selections")
