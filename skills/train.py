@@ -134,8 +134,10 @@ class TrainSettings:
     """updates between copies of the online network into the target network"""
     epsilon_start: float = 1.0
     """exploration rate at the first step"""
-    epsilon_end: float = 0.05
-    """exploration rate after the decay"""
+    epsilon_end: float = 0.1
+    """exploration rate after the decay (0.05 left greedy loops, a move into a wall chosen over
+    and over, in 1 to 3 of 2,000 unseen layouts in three runs of four: too few of those moves
+    were ever tried late in training)"""
     epsilon_fraction: float = 0.3
     """fraction of `steps` over which epsilon decays linearly"""
     max_grad_norm: float = 10.0

@@ -44,7 +44,7 @@ from skills.library import deferred_interrupts
 from skills.train import LIMITS
 
 EVAL_SEED_OFFSET = 10**6
-SHARED = ("steps", "envs", "tau", "updates_per_step", "threads")
+SHARED = ("steps", "envs", "tau", "updates_per_step", "epsilon_end", "threads")
 """The settings passed on to `skills.TrainSettings`."""
 
 
@@ -78,6 +78,8 @@ class TrainSettings:
     """entropy temperature"""
     updates_per_step: float = shared("updates_per_step")
     """gradient updates per batched env step"""
+    epsilon_end: float = shared("epsilon_end")
+    """exploration rate after its linear decay over the first three tenths of the steps"""
     threads: int = shared("threads")
     """torch threads (1 is robust on a busy machine)"""
     eval_layouts: int = field(default=2000, metadata={"range": (1, MAX_LAYOUTS)})
