@@ -11,7 +11,10 @@ import torch
 from safetensors.torch import save as save_tensors
 
 import skills
-from lab.env.game import draw_layouts, random_layouts
+from lab.env.game import FREE_INDEX, OBJECTS, draw_layouts, random_layouts, task_rewards
+from lab.env.vector import CollectVectorEnv
+from lab.oracle.evaluate import play_greedy
+from lab.oracle.exact import shortest_path_values
 from skills.network import Architecture, CellQNetwork
 
 FRAMES = draw_layouts(random_layouts(np.random.default_rng(0), 6))
@@ -50,8 +53,10 @@ def test_q_takes_numpy_or_torch_frames_and_refuses_others():
 
 
 def test_a_missing_skill_names_the_shipped_ones(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no skill 'red_circle': shipped skills are"):
+    with pytest.raises(FileNotFoundError, match="no skill 'red_circle' at tau 0.05: the skills"):
         skills.load("red_circle")
+    with pytest.raises(FileNotFoundError, match="no skill 'purple_circle' at tau 0.3: .* none"):
+        skills.load("purple_circle", tau=0.3)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         skills.load(tmp_path / "nothing")
 
@@ -308,8 +313,70 @@ def test_architectures_round_trip_and_unknown_ones_are_refused():
         Architecture(hidden=0)
 
 
-def test_the_shipped_skills_load():
-    for name in ("purple_circle", "beige_square"):
-        skill = skills.load(name)
-        assert (skill.task, skill.tau, skill.gamma) == (name, 0.05, 1.0)
-        assert skill.q(FRAMES).isfinite().all()
+def test_a_skill_loaded_from_a_path_must_have_the_tau_asked_for(tmp_path):
+    skills.save(make_skill(tau=0.1), tmp_path / "purple_circle")
+    assert skills.load(tmp_path / "purple_circle", tau=0.1).tau == 0.1
+    with pytest.raises(ValueError, match="was trained at tau 0.1, not 0.05"):
+        skills.load(tmp_path / "purple_circle", tau=0.05)
+
+
+def test_the_library_ships_the_six_skills_at_two_taus():
+    assert skills.shipped_taus() == [0.05, 0.1]
+    for tau in skills.shipped_taus():
+        assert skills.shipped(tau) == sorted(OBJECTS)
+
+
+@pytest.mark.parametrize("tau", [0.05, 0.1])
+@pytest.mark.parametrize("name", OBJECTS)
+def test_every_shipped_skill_loads_by_task_and_tau_and_meets_its_scores(name, tau):
+    skill = skills.load(name, tau=tau)
+    assert (skill.task, skill.tau, skill.gamma) == (name, tau, 1.0)
+    assert (
+        os.path.getsize(skills.library.LIBRARY / f"tau-{tau:g}" / f"{name}.safetensors") <= 2 << 20
+    )
+    assert skill.metadata["command"].startswith(f"lab train --task {name} ")
+    assert f"--tau {tau:g} " in skill.metadata["command"] + " "
+    scores = skill.metadata["evaluation"]
+    assert scores["success_rate"] >= 0.99 and scores["return_ratio"] >= 0.97
+    # Layouts drawn here, not the evaluation's: the greedy policy still meets the scores.
+    layouts = random_layouts(np.random.default_rng([7, OBJECTS.index(name)]), 300)
+    returns, _, collected = play_greedy(lambda f: skill.q(f).numpy(), layouts, name)
+    optimal = shortest_path_values(layouts, task_rewards(name))
+    best = optimal[np.arange(len(layouts)), FREE_INDEX[layouts[:, 0]]]
+    assert (collected == OBJECTS.index(name)).mean() >= 0.99 and (collected >= 0).all()
+    assert returns.mean() >= 0.97 * best.mean()
+
+
+def test_skills_of_different_tau_do_not_compose():
+    with pytest.raises(ValueError, match="cannot be composed: Eq. 9 needs one tau"):
+        skills.compose_skills(
+            [skills.load("purple_circle"), skills.load("beige_square", tau=0.1)], [0.5, 0.5], FRAMES
+        )
+
+
+def test_reading_frames_through_their_tiles_is_the_same_network():
+    torch.manual_seed(0)
+    net = CellQNetwork()
+    for parameter in net.parameters():  # away from the initialisation's small values
+        parameter.data.normal_(0.0, 0.1)
+    layouts = random_layouts(np.random.default_rng(3), 200)
+    layouts[:100, 0] = layouts[:100, 2]  # the agent standing on an object, as mid-game
+    frames = net(torch.from_numpy(draw_layouts(layouts)))
+    maps = torch.from_numpy(CollectVectorEnv.tile_map(layouts))
+    tiles = net.from_tiles(maps, torch.from_numpy(CollectVectorEnv.tiles))
+    torch.testing.assert_close(tiles, frames, rtol=1e-5, atol=1e-5)
+    upstream = torch.randn_like(frames)  # a gradient that tells cells and samples apart
+    grads = []
+    for q in (frames, tiles):
+        net.zero_grad()
+        (q * upstream).sum().backward(retain_graph=True)
+        grads.append([p.grad.clone() for p in net.parameters()])
+    for by_frames, by_tiles in zip(*grads, strict=True):
+        torch.testing.assert_close(by_tiles, by_frames, rtol=1e-4, atol=1e-4)
+
+
+def test_tiles_that_do_not_fit_the_network_are_refused():
+    net = CellQNetwork()
+    maps = torch.from_numpy(CollectVectorEnv.tile_map(random_layouts(np.random.default_rng(0), 2)))
+    with pytest.raises(ValueError, match=r"tiles \(15, 4, 4, 3\) and maps \(2, 10, 10\) do no"):
+        net.from_tiles(maps, torch.zeros((15, 4, 4, 3), dtype=torch.uint8))
