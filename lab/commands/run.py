@@ -25,7 +25,14 @@ from lab.commands.settings import (
     command_line,
 )
 from lab.loop.preferences import Preference, custom_preset, preset_for, preset_text
-from lab.loop.specs import RunSpec, params_text, parse_params, settable, value_text
+from lab.loop.specs import (
+    RunSpec,
+    params_text,
+    parse_params,
+    settable,
+    value_text,
+    vector_text,
+)
 
 
 @dataclass(frozen=True)
@@ -105,11 +112,6 @@ def epilog() -> str:
         params = (f"{k}={value_text(v)}" for k, v in settable(name).items())
         lines.append(f"  {name:9} {', '.join(params)}")
     return "\n".join(lines)
-
-
-def vector_text(weights: object) -> str:
-    """Weights as "(0.50, 0.30, 0.20)"."""
-    return "(" + ", ".join(f"{float(w):.2f}" for w in weights) + ")"
 
 
 def main(settings: RunSettings) -> None:

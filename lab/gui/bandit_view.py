@@ -21,8 +21,7 @@ import bandits
 from bandits._core import stick_breaking
 from lab.gui.pictures import arms_picture, skill_stroke, tree_picture
 from lab.gui.texts import run_text
-from lab.gui.weights_panel import vector_text
-from lab.loop.specs import params_text, tunable
+from lab.loop.specs import params_text, tunable, vector_text
 
 if TYPE_CHECKING:
     from lab.gui.session import Session

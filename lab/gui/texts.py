@@ -20,8 +20,7 @@ import numpy as np
 import skills
 from lab.env.game import ACTION_NAMES, OBJECTS
 from lab.gui import pictures
-from lab.gui.weights_panel import vector_text
-from lab.loop.specs import value_text
+from lab.loop.specs import value_text, vector_text
 
 if TYPE_CHECKING:
     from lab.gui.background_run import BackgroundRun

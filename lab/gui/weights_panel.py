@@ -10,11 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from lab.gui.state import SessionState
-
-
-def vector_text(w: np.ndarray) -> str:
-    """A weight vector as "(0.50, 0.30, 0.20)"."""
-    return "(" + ", ".join(f"{float(v):.2f}" for v in w) + ")"
+from lab.loop.specs import vector_text
 
 
 class WeightsPanel(SessionState):

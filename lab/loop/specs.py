@@ -41,6 +41,11 @@ def value_text(value: Any) -> str:
     return value if isinstance(value, str) else json.dumps(value, separators=(",", ":"))
 
 
+def vector_text(weights: object) -> str:
+    """A weight vector as names and tables show it: "(0.50, 0.30, 0.20)"."""
+    return "(" + ", ".join(f"{float(w):.2f}" for w in weights) + ")"
+
+
 def settable(bandit: str) -> dict[str, Any]:
     """The parameters a run of `bandit` may be given, with their defaults."""
     return {k: v for k, v in bandits.defaults(bandit).items() if k not in DERIVED}

@@ -18,7 +18,7 @@ import numpy as np
 
 import bandits
 from lab.loop.results import RunResult
-from lab.loop.specs import params_text, tunable
+from lab.loop.specs import params_text, tunable, vector_text
 
 T = TypeVar("T")
 SettingKey = tuple[str, str, str, str]
@@ -205,7 +205,7 @@ def best_text(run: RunResult) -> str:
     """The oracle's best w: the midpoint, and the interval of the weights tied for best (more
     than two skills: the best weight vector)."""
     if run.best_weights is not None:
-        return "(" + ", ".join(f"{w:.2f}" for w in run.best_weights) + ")"
+        return vector_text(run.best_weights)
     if run.best_interval is None:
         return f"{run.best_weight:.2f}"
     low, high = run.best_interval
