@@ -89,7 +89,8 @@ def check_tasks(names: tuple[str, ...]) -> tuple[str, ...]:
     ValueError otherwise."""
     unknown = [name for name in names if name not in OBJECTS]
     if len(names) < 2 or unknown or len(set(names)) != len(names):
-        said = f"unknown {', '.join(unknown)}" if unknown else f"got {', '.join(names) or 'none'}"
+        named = ", ".join(name or repr(name) for name in unknown)  # an empty name shows as ''
+        said = f"unknown {named}" if unknown else f"got {', '.join(names) or 'none'}"
         raise ValueError(
             f"--tasks must name two or more distinct skills, each one of {', '.join(OBJECTS)} "
             f"({said})"
