@@ -11,7 +11,14 @@ from a batched gymnasium vector env (autoreset in NEXT_STEP mode; the step that 
 episode is not a transition and is not stored), acting epsilon-greedily on the online network
 (epsilon falls linearly from `epsilon_start` to `epsilon_end`). The loss is Huber's, gradients
 are clipped by norm. Everything is seeded: the same seed, settings and thread count give the
-same weights on the same machine.
+same weights on the same machine. The phases of a step and an update are labelled for
+`torch.profiler` (`benchmarks/train_speed.py` prints where the time goes).
+
+While training, floats below 1.2e-38 (denormals) count as zero. Adam's first moment of a weight
+whose gradient stays zero (a dead unit's) decays by 0.9 per update and reaches that range after
+about 700 updates; from then on the CPU's slow path for denormals made every update 18% slower
+(19.3 against 16.3 ms in a 60,000-step run). A step that small never moves a weight, and the
+weights came out bit-identical with and without the flush after 80,000 steps.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ import math
 import numbers
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -28,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
+from torch.profiler import record_function
 from tqdm import tqdm
 
 from skills.library import Skill
@@ -195,16 +204,30 @@ def train(
     architecture: Architecture | None = None,
     progress: bool = True,
     log: Callable[[int, dict[str, float]], None] | None = None,
+    flush_denormals: bool = True,
 ) -> Skill:
     """Learn a skill on the vector env `make_env(settings.envs)` and return it.
 
     `metadata` (e.g. the task) is stored with the skill beside the settings and training record.
-    `log(env_step, scalars)` is called with the training curves when given.
+    `log(env_step, scalars)` is called with the training curves when given. `flush_denormals`
+    False keeps denormal floats (slower, the same weights; for benchmarks).
     """
-    with use_threads(settings.threads):
+    flushed = denormals_flushed() if flush_denormals else nullcontext()
+    with use_threads(settings.threads), flushed:
         return _train(
             make_env, settings, dict(metadata or {}), architecture or Architecture(), progress, log
         )
+
+
+@contextmanager
+def denormals_flushed() -> Iterator[None]:
+    """Run the block with denormal floats flushed to zero (see the module's docstring), then
+    flush them no more: torch has no getter for the flag, and off is its default."""
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
 
 
 class Experience:
@@ -272,11 +295,12 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
     bar = tqdm(total=settings.steps, disable=not progress, unit="step", smoothing=0.05)
     step, next_log = 0, LOG_EVERY
     while step < settings.steps:
-        with torch.no_grad():
+        with torch.no_grad(), record_function("act"):
             greedy = experience.q(online, experience.state).argmax(dim=1).numpy()
         explore = rng.random(settings.envs) < settings.epsilon(step)
         actions = np.where(explore, rng.integers(0, architecture.actions, settings.envs), greedy)
-        experience.step(actions)
+        with record_function("step games"):
+            experience.step(actions)
         step += settings.envs
         bar.update(settings.envs)
 
@@ -324,16 +348,20 @@ def _update(
     rng: np.random.Generator,
     settings: TrainSettings,
 ) -> float:
-    batch = experience.memory.sample(settings.batch_size, rng)
-    with torch.no_grad():
+    with record_function("update: sample"):
+        batch = experience.memory.sample(settings.batch_size, rng)
+    with torch.no_grad(), record_function("update: target network"):
         value = soft_target(experience.q(target, batch.next_observations), settings.tau)
         keep = torch.from_numpy(~batch.terminated).float()
         y = torch.from_numpy(batch.rewards) + settings.gamma * keep * value
-    q = experience.q(online, batch.observations)
-    q = q.gather(1, torch.from_numpy(batch.actions)[:, None])[:, 0]
-    loss = nn.functional.smooth_l1_loss(q, y)
-    optimiser.zero_grad()
-    loss.backward()
-    nn.utils.clip_grad_norm_(online.parameters(), settings.max_grad_norm)
-    optimiser.step()
+    with record_function("update: online network"):
+        q = experience.q(online, batch.observations)
+        q = q.gather(1, torch.from_numpy(batch.actions)[:, None])[:, 0]
+        loss = nn.functional.smooth_l1_loss(q, y)
+    with record_function("update: backward"):
+        optimiser.zero_grad()
+        loss.backward()
+    with record_function("update: clip and Adam"):
+        nn.utils.clip_grad_norm_(online.parameters(), settings.max_grad_norm)
+        optimiser.step()
     return loss.item()

@@ -25,7 +25,7 @@ from lab.env.game import OBJECTS, random_layouts
 from lab.env.vector import CollectVectorEnv
 from lab.oracle.evaluate import play_greedy
 from skills.replay import ReplayBuffer
-from skills.train import LIMITS, Experience, Limit, soft_target
+from skills.train import LIMITS, Experience, Limit, denormals_flushed, soft_target
 
 ANY_OBJECT = "|".join(OBJECTS)
 
@@ -90,6 +90,25 @@ def test_the_same_seed_gives_the_same_weights():
     first, again, other = weights(3), weights(3), weights(4)
     assert all(torch.equal(first[k], again[k]) for k in first)
     assert not all(torch.equal(first[k], other[k]) for k in first)
+
+
+def test_training_flushes_denormals_and_then_stops():
+    tiny = torch.tensor([1e-40])  # a denormal float32
+    with denormals_flushed():
+        assert (tiny * 1.0).item() == 0.0
+    assert (tiny * 1.0).item() > 0.0
+
+
+def test_flushing_denormals_leaves_the_weights_as_they_were():
+    def weights(flush):
+        settings = short_settings(seed=5)
+        skill = skills.train(
+            make_env("purple_circle", 50), settings, progress=False, flush_denormals=flush
+        )
+        return skill.network.state_dict()
+
+    flushed, kept = weights(True), weights(False)
+    assert all(torch.equal(flushed[k], kept[k]) for k in kept)
 
 
 def test_bad_training_settings_are_refused():
