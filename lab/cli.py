@@ -30,6 +30,7 @@ COMMANDS = {
     "gui": "the live web GUI: compose the skills by hand, watch the agent, run bandits",
     "replay": "open a recording in the Rerun viewer",
     "report": "figures and a table from run recordings (.rrd), offline",
+    "study": "the exact map of when weighted composition pays off: tau x dv x policy x rule",
     "demo": "a layout and the composed oracle agent's choices for a few weights",
 }
 """Each subcommand and its one-line summary, in the order `lab --help` lists them."""

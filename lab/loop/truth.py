@@ -157,15 +157,19 @@ class Truth:
         play: Play = GREEDY,
         say: Callable[[str], None] = lambda line: None,
         cache: Path | None = None,
+        weights: np.ndarray | None = None,
     ) -> None:
         if len(source.names) < 2:
             raise ValueError(f"runs compose two or more skills, got {list(source.names)}")
         self.n_skills = len(source.names)
-        self.weights = weight_grid(self.n_skills)
-        """the weight vectors [G, n_skills] `curve` and `best` tabulate"""
+        self._custom_grid = weights is not None
+        self.weights = weight_grid(self.n_skills) if weights is None else weights
+        """the weight vectors [G, n_skills] `curve` and `best` tabulate (`weight_grid` unless
+        `weights` says otherwise)"""
         self.layouts = random_layouts(np.random.default_rng(TRUTH_SEED), n_layouts)
         self.tau, self.max_steps, self.play = source.tau, max_steps, play
         self.source_names = tuple(source.names)
+        self.weights = np.array([self.vector(w) for w in self.weights])
         self.policy_tau = play.tau if play.tau is not None else source.tau
         self._rule = skills.composition(play.rule)
         key = {"source": source.describe(), "names": source.names, "layouts": n_layouts}
@@ -282,7 +286,8 @@ class Truth:
         [G, layouts, 7] (float32: standard errors and ties need no more). Computed once, kept
         in the cache."""
         if self._grid is None:
-            play = json.dumps([asdict(self.play), self.max_steps]).encode()
+            grid = [self.weights.tolist()] if self._custom_grid else []
+            play = json.dumps([asdict(self.play), self.max_steps, *grid]).encode()
             name = "grid-" + hashlib.sha256(play).hexdigest()[:16]
             means = self._cache.load(f"{name}-means") if self._cache else None
             grid = self._cache.load(f"{name}-layouts") if self._cache else None
@@ -333,7 +338,7 @@ class Truth:
         tied = self.weights[mu.max() - mu <= se + 1e-12]
         level_se = returns[top].std(ddof=1) / np.sqrt(returns.shape[1])
         return BestWeights(
-            tuple(tuple(round(float(v), 10) for v in w) for w in tied),
+            tuple(weight_key(w) for w in tied),
             float(mu[top]),
             float(level_se),
         )
@@ -394,8 +399,9 @@ class ValueMaps:
 
 
 def weight_key(w: np.ndarray) -> tuple[float, ...]:
-    """A weight vector as the outcome table keys it (w and a float-noise copy share a row)."""
-    return tuple(round(float(v), 12) for v in w)
+    """A weight vector as the outcome table keys it: each weight to 12 significant digits, so
+    that w and a float-noise copy share a row while a weight of 1e-40 stays apart from 0."""
+    return tuple(float(f"{float(v):.12g}") for v in w)
 
 
 class Cache:

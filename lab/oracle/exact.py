@@ -225,7 +225,7 @@ def boltzmann_outcomes(
         moves = np.zeros((m, N_FREE, N_FREE))
         for action in range(N_ACTIONS):
             stay = ~on.any(axis=-1) if action == PICKUP else np.ones((m, N_FREE), dtype=bool)
-            np.add.at(moves, (slice(None), cells, NEXT_FREE[:, action]), pi[..., action] * stay)
+            moves[:, cells, NEXT_FREE[:, action]] += pi[..., action] * stay  # distinct cells
         here = FREE_INDEX[layouts[part, 0]]
         visits = np.linalg.solve(
             np.swapaxes(np.eye(N_FREE) - moves, 1, 2), np.eye(N_FREE)[here][..., None]
