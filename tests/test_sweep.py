@@ -195,3 +195,30 @@ def test_a_second_sweep_into_one_directory_is_refused(tmp_path):
     finally:
         first.send_signal(signal.SIGKILL)
         first.wait(timeout=30)
+
+
+def test_a_sweep_plays_any_preset_with_the_bandits_that_can():
+    from lab.loop.paper import table_1_specs
+
+    free = table_1_specs(tuple(TABLE_1), 1, (0,), "unequal:dv=0.25")
+    assert [s.bandit for s in free] == ["ucb", "softmax", "exp3", "thompson", "zooming", "hoo"]
+    assert {s.preset for s in free} == {"unequal:dv=0.25"}
+    contextual = table_1_specs(tuple(TABLE_1), 1, (0,), "contextual-positive:d=5")
+    assert [s.bandit for s in contextual] == ["linucb", "lints"]
+    paper = table_1_specs(("ucb", "linucb"), 1, (0,))
+    assert [s.preset for s in paper] == ["paper", "paper-contextual"]
+
+
+def test_a_sweeps_preset_is_canonical_and_names_its_directory():
+    settings = SweepSettings(preset="unequal:dv=0.250", skills="oracle")
+    assert settings.preset == "unequal:dv=0.25"
+    assert settings.algorithms == ("ucb", "softmax", "exp3", "thompson", "zooming", "hoo")
+    assert settings.directory.name == "sweep-unequal-dv-0.25-oracle"
+    for preset, words in (
+        ("unequal:dv=3", "dv must be in"),
+        ("nonsense", "nonsense"),
+    ):
+        with pytest.raises(ValueError, match=words):
+            SweepSettings(preset=preset)
+    with pytest.raises(ValueError, match="contextual, and none of --algorithms ucb hoo"):
+        SweepSettings(preset="contextual-positive", algorithms=("ucb", "hoo"))

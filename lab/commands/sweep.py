@@ -1,6 +1,6 @@
 """`lab sweep`: the paper's experiments, Table 1's grid x seeds, with every run advanced together.
 
-    lab sweep --preset paper [--algorithms ucb hoo ...] [--iterations N] [--seeds 0 43 ...]
+    lab sweep [--preset paper|PRESET] [--algorithms ucb hoo ...] [--iterations N] [--seeds 0 43 ...]
               [--skills shipped|oracle|DIR] [--executor local|ray] [--address ADDR] [--out DIR]
 
 The runs are `lab.loop.paper`'s, their groups `lab.loop.sweep`'s. OUT (default
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -37,7 +38,8 @@ from lab.commands.settings import (
     MAX_THREADS,
     THREADS,
 )
-from lab.loop.paper import PAPER_SEEDS, TABLE_1, table_1_specs
+from lab.loop.paper import PAPER_SEEDS, TABLE_1, bandits_for, table_1_specs
+from lab.loop.preferences import Preference
 
 NOT_RESULTS = ("executor", "address", "progress", "out")
 """Settings that do not change a sweep's results: a resumed sweep may change them."""
@@ -48,8 +50,10 @@ RAY_INSTALL = "pip install -c constraints.txt -e '.[ray]'"
 class SweepSettings(AgentSettings):
     """Settings of `lab sweep`."""
 
-    preset: Literal["paper"] = "paper"
-    """the experiment: paper (Table 1; contextual bandits on the paper-contextual preset)"""
+    preset: str = "paper"
+    """the experiment: paper (Table 1; contextual bandits on the paper-contextual preset), or any
+    preset (unequal:dv=0.25, contextual-positive:d=5, ...; see docs/presets.md), played by the
+    bandits named that can play it"""
     algorithms: tuple[str, ...] = field(
         default=tuple(TABLE_1), metadata={"choices": tuple(TABLE_1)}
     )
@@ -84,6 +88,16 @@ class SweepSettings(AgentSettings):
             )
         if len(set(self.algorithms)) != len(self.algorithms):
             raise ValueError(f"--algorithms names a bandit twice: {' '.join(self.algorithms)}")
+        if self.preset != "paper":
+            object.__setattr__(self, "preset", Preference(self.preset, 0).text)
+            playing = bandits_for(self.preset, self.algorithms)
+            if not playing:
+                kind = "contextual" if Preference(self.preset, 0).contextual else "context-free"
+                raise ValueError(
+                    f"--preset {self.preset} is {kind}, and none of --algorithms "
+                    f"{' '.join(self.algorithms)} plays it"
+                )
+            object.__setattr__(self, "algorithms", playing)
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"--seeds must be distinct, got {' '.join(map(str, self.seeds))}")
         bad = [seed for seed in self.seeds if not 0 <= seed <= MAX_SEED]
@@ -102,7 +116,8 @@ class SweepSettings(AgentSettings):
         play += [self.compose] if self.compose != "eq9" else []
         play += [self.policy] if self.policy != "greedy" else []
         play += [f"ptau{self.policy_tau:g}"] if self.policy_tau is not None else []
-        default = Path("recordings") / "-".join(["sweep", self.preset, name, *play])
+        preset = re.sub(r"[^A-Za-z0-9.+]+", "-", self.preset)
+        default = Path("recordings") / "-".join(["sweep", preset, name, *play])
         return Path(self.out) if self.out else default
 
     def results_settings(self) -> dict[str, Any]:
@@ -145,7 +160,9 @@ def main(settings: SweepSettings) -> None:
         check_address(settings.address)
     with writing(out):
         check_directory(settings, lab.versions())
-        specs = table_1_specs(settings.algorithms, settings.settings, settings.seeds)
+        specs = table_1_specs(
+            settings.algorithms, settings.settings, settings.seeds, settings.preset
+        )
         print(f"sweep of {len(specs)} runs x {settings.iterations} iterations into {out}/")
         jobs = groups(specs, settings.executor, out, settings, settings.results_settings())
         try:

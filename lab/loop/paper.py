@@ -2,14 +2,15 @@
 
 Table 1 gives each bandit five parameter settings; each runs Algorithm 1 once per seed.
 Context-free bandits play the `paper` preset, contextual ones `paper-contextual`
-(`lab.loop.preferences.preset_for`).
+(`lab.loop.preferences.preset_for`); on any other preset, the bandits that can play it.
 """
 
 from __future__ import annotations
 
 import math
 
-from lab.loop.preferences import preset_for
+import bandits
+from lab.loop.preferences import Preference, preset_for
 from lab.loop.specs import RunSpec
 
 SQRT2, SQRT3 = math.sqrt(2.0), math.sqrt(3.0)
@@ -31,13 +32,23 @@ PAPER_SEEDS = (0, 43, 51, 79, 101)
 """The seeds of the paper's runs."""
 
 
+def bandits_for(preset: str, algorithms: tuple[str, ...]) -> tuple[str, ...]:
+    """The bandits of `algorithms` that play `preset`: all of them for `paper` (each on its own
+    paper preset), the contextual ones for a contextual preset, the others for any other."""
+    if preset == "paper":
+        return algorithms
+    contextual = Preference(preset, 0).contextual
+    return tuple(name for name in algorithms if (name in bandits.CONTEXTUAL) == contextual)
+
+
 def table_1_specs(
-    algorithms: tuple[str, ...], settings: int, seeds: tuple[int, ...]
+    algorithms: tuple[str, ...], settings: int, seeds: tuple[int, ...], preset: str = "paper"
 ) -> list[RunSpec]:
-    """The runs of Table 1: algorithm by algorithm, its first `settings` settings, seed by seed."""
+    """The runs of Table 1: algorithm by algorithm, its first `settings` settings, seed by seed,
+    on `preset` (`paper`: each bandit on its paper preset, `preset_for`)."""
     return [
-        RunSpec(name, params, seed, preset_for(name))
-        for name in algorithms
+        RunSpec(name, params, seed, preset_for(name) if preset == "paper" else preset)
+        for name in bandits_for(preset, algorithms)
         for params in TABLE_1[name][:settings]
         for seed in seeds
     ]
