@@ -252,4 +252,104 @@ def markdown_table(settings: list[SettingResults]) -> list[str]:
     for s in best_settings(settings):
         best = s.cell("mean_reward")
         lines.append(f"- {s.bandit} ({s.preset}): {s.label(names)}, mean reward {best}")
+    return lines + paired_lines(settings)
+
+
+T_975 = (
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+    2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+)  # fmt: skip
+"""Student's t, its 97.5% quantile for 1 to 30 degrees of freedom (1.96 beyond)."""
+PAIRED_NOTE = (
+    "A run with a given seed sees the same layouts and contexts whatever its bandit, so "
+    "settings are compared seed by seed: the mean difference of their final mean rewards over "
+    "the seeds both ran, with its 95% confidence interval (Student's t), and the seeds that a "
+    "difference of that size and spread needs before its interval leaves 0."
+)
+
+
+def t_975(df: int) -> float:
+    return T_975[df - 1] if df <= len(T_975) else 1.96
+
+
+@dataclass(frozen=True)
+class Paired:
+    """a - b in final mean reward, seed by seed."""
+
+    mean: float
+    half_width: float
+    """of the 95% confidence interval"""
+    seeds: int
+    sd: float
+    """of the per-seed differences (ddof 1)"""
+
+    @property
+    def shown(self) -> bool:
+        return abs(self.mean) > self.half_width
+
+    def seeds_needed(self, most: int = 10_000) -> int | None:
+        """The fewest seeds whose interval, at this mean and spread, leaves 0 (None: more than
+        `most`, or no difference at all)."""
+        if self.mean == 0:
+            return None
+        if self.sd == 0:
+            return 2
+        n = 2
+        while n <= most and t_975(n - 1) * self.sd / np.sqrt(n) >= abs(self.mean):
+            n += 1
+        return n if n <= most else None
+
+
+def paired(a: SettingResults, b: SettingResults) -> Paired | None:
+    """a - b seed by seed (None unless both ran at least two seeds in common)."""
+    first = {run.seed: run.mean_reward for run in a.runs}
+    second = {run.seed: run.mean_reward for run in b.runs}
+    seeds = sorted(first.keys() & second.keys())
+    if len(seeds) < 2:
+        return None
+    d = np.array([first[seed] - second[seed] for seed in seeds])
+    sd = float(d.std(ddof=1))
+    return Paired(float(d.mean()), t_975(len(d) - 1) * sd / np.sqrt(len(d)), len(d), sd)
+
+
+def paired_lines(settings: list[SettingResults]) -> list[str]:
+    """Each bandit's best setting against the best of its preset, seed by seed, and the settings
+    whose runs returned exactly the same on every seed."""
+    names = varying(settings)
+    lines = ["", "Paired comparisons across seeds. " + PAIRED_NOTE, ""]
+    groups: dict[tuple[str, str], list[SettingResults]] = {}
+    for s in best_settings(settings):
+        groups.setdefault((s.preset, s.key[3]), []).append(s)
+    for bests in groups.values():
+        top = max(bests, key=lambda s: s.stat("mean_reward")[0])
+        for s in bests:
+            if s is top or (found := paired(s, top)) is None:
+                continue
+            needed = found.seeds_needed()
+            if found.mean == 0 and found.sd == 0:
+                verdict = "the same on every seed"
+            elif found.shown:
+                verdict = f"{'higher' if found.mean > 0 else 'lower'}, shown with {found.seeds}"
+                verdict += f" seeds ({needed} would do)"
+            else:
+                more = f"about {needed} seeds" if needed else "more than 10,000 seeds"
+                verdict = f"no difference shown with {found.seeds} seeds ({more} would show one"
+                verdict += " of this size)"
+            lines.append(
+                f"- {s.bandit} ({s.label(names)}) minus {top.bandit} ({top.label(names)}), "
+                f"{s.preset}: "
+                f"{found.mean:+.4f} [{found.mean - found.half_width:+.4f}, "
+                f"{found.mean + found.half_width:+.4f}], {verdict}"
+            )
+    same: dict[tuple, list[SettingResults]] = {}
+    for s in settings:
+        returns = tuple(sorted((run.seed, run.mean_reward) for run in s.runs))
+        same.setdefault((s.preset, s.key[3], returns), []).append(s)
+    twins = [group for group in same.values() if len(group) > 1]
+    if twins:
+        lines += ["", "Settings whose runs returned exactly the same on every seed:", ""]
+    for group in twins:
+        listed = ", ".join(f"{s.bandit} ({s.label(names)})" for s in group)
+        lines.append(f"- {listed} ({group[0].preset}, {len(group[0].runs)} seeds)")
     return lines
