@@ -73,7 +73,10 @@ def test_the_lines_name_the_best_and_the_twins():
          ("zooming", 0.0): BASE - 0.05}
     )  # fmt: skip
     text = "\n".join(paired_lines(table))
-    assert "- hoo (—) minus ucb (alpha=1), paper: -0.0200 [-0.0200, -0.0200], lower" in text
-    assert "zooming (alpha=0) minus ucb (alpha=1)" in text
+    assert "- zooming (alpha=0) minus hoo (—), the best continuous, paper: -0.0300" in text
+    assert (
+        "- hoo (—) minus ucb (alpha=1), the best of all, paper: -0.0200 [-0.0200, -0.0200]" in text
+    )
+    assert "ucb (alpha=1) minus" not in text  # the best of all is compared with no one
     assert "exactly the same on every seed" in text
     assert "- ucb (alpha=2), zooming (alpha=0) (paper, 5 seeds)" in text

@@ -313,35 +313,60 @@ def paired(a: SettingResults, b: SettingResults) -> Paired | None:
     return Paired(float(d.mean()), t_975(len(d) - 1) * sd / np.sqrt(len(d)), len(d), sd)
 
 
+FAMILIES = {
+    "finite": bandits.FINITE,
+    "continuous": bandits.CONTINUOUS,
+    "contextual": bandits.CONTEXTUAL,
+}
+"""The bandits compared among themselves first: the paper's claims are within and across these."""
+
+
+def verdict(found: Paired) -> str:
+    """What a paired difference says, in words."""
+    needed = found.seeds_needed()
+    if found.mean == 0 and found.sd == 0:
+        return "the same on every seed"
+    if found.shown:
+        return (
+            f"{'higher' if found.mean > 0 else 'lower'}, shown with {found.seeds} seeds "
+            f"({needed} would do)"
+        )
+    more = f"about {needed} seeds" if needed else "more than 10,000 seeds"
+    return f"no difference shown with {found.seeds} seeds ({more} would show one of this size)"
+
+
 def paired_lines(settings: list[SettingResults]) -> list[str]:
-    """Each bandit's best setting against the best of its preset, seed by seed, and the settings
-    whose runs returned exactly the same on every seed."""
+    """Within each family of bandits (`FAMILIES`), each bandit's best setting against the
+    family's best, then each family's best against the best of all, seed by seed; and the
+    settings whose runs returned exactly the same on every seed."""
     names = varying(settings)
     lines = ["", "Paired comparisons across seeds. " + PAIRED_NOTE, ""]
     groups: dict[tuple[str, str], list[SettingResults]] = {}
     for s in best_settings(settings):
         groups.setdefault((s.preset, s.key[3]), []).append(s)
-    for bests in groups.values():
-        top = max(bests, key=lambda s: s.stat("mean_reward")[0])
-        for s in bests:
-            if s is top or (found := paired(s, top)) is None:
-                continue
-            needed = found.seeds_needed()
-            if found.mean == 0 and found.sd == 0:
-                verdict = "the same on every seed"
-            elif found.shown:
-                verdict = f"{'higher' if found.mean > 0 else 'lower'}, shown with {found.seeds}"
-                verdict += f" seeds ({needed} would do)"
-            else:
-                more = f"about {needed} seeds" if needed else "more than 10,000 seeds"
-                verdict = f"no difference shown with {found.seeds} seeds ({more} would show one"
-                verdict += " of this size)"
+
+    def mean(s: SettingResults) -> float:
+        return s.stat("mean_reward")[0]
+
+    def compare(s: SettingResults, top: SettingResults, among: str) -> None:
+        if s is not top and (found := paired(s, top)) is not None:
             lines.append(
                 f"- {s.bandit} ({s.label(names)}) minus {top.bandit} ({top.label(names)}), "
-                f"{s.preset}: "
-                f"{found.mean:+.4f} [{found.mean - found.half_width:+.4f}, "
-                f"{found.mean + found.half_width:+.4f}], {verdict}"
+                f"{among}, {s.preset}: {found.mean:+.4f} [{found.mean - found.half_width:+.4f}, "
+                f"{found.mean + found.half_width:+.4f}], {verdict(found)}"
             )
+
+    for bests in groups.values():
+        tops = []
+        for family, members in FAMILIES.items():
+            mine = [s for s in bests if s.bandit in members]
+            if mine:
+                tops.append(top := max(mine, key=mean))
+                for s in mine:
+                    compare(s, top, f"the best {family}")
+        best = max(tops, key=mean)
+        for top in tops:
+            compare(top, best, "the best of all")
     same: dict[tuple, list[SettingResults]] = {}
     for s in settings:
         returns = tuple(sorted((run.seed, run.mean_reward) for run in s.runs))
