@@ -144,10 +144,13 @@ def test_lab_study_writes_figures_tables_and_a_recording(tmp_path):
         (["--weight-step", "0.3"], "weight step"),
         (["--layouts", "1"], "--layouts"),
         (["--workers", "0"], "--workers"),
+        (["--shift-step", "0"], "shift step"),
+        (["--out", "/etc/hostname"], "is a file"),
     ],
 )
 def test_a_lab_study_mistake_is_one_line(tmp_path, args, words):
-    done = lab("study", *args, "--out", str(tmp_path / "never"))
+    out = [] if "--out" in args else ["--out", str(tmp_path / "never")]
+    done = lab("study", *args, *out)
     assert done.returncode == 2
     assert words in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "never").exists()

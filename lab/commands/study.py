@@ -1,11 +1,11 @@
 """`lab study`: the exact map of when weighted composition pays off (`lab.loop.study`).
 
-    lab study [--taus T ...] [--dvs DV ...] [--layouts N] [--weight-step S] [--no-dqn]
-              [--workers K] [--out DIR] [--force]
+    lab study [--taus T ...] [--dvs DV ...] [--layouts N] [--weight-step S] [--shift-step S]
+              [--no-dqn] [--workers K] [--out DIR] [--force]
 
 Over tau x dv x policy x rule (and the oracle's skills or the shipped DQN skills), the best
-mean return, w* with its tie interval, the gaps to w = 0.5 and to the better edge (w = 0 or 1), and
-the skills' wrong pickups; DIR receives map.png, dqn.png, map.md, map.csv (`lab.report.study`)
+mean return, w* with its tie interval, the gaps to w = 0.5 and to the better edge (w = 0 or 1),
+and the skills' wrong pickups; DIR receives map.png, dqn.png, map.md, map.csv (`lab.report.study`)
 and map.rrd (`lab.record.study`). No bandit and no sampled episode: every number is the oracle's
 exact expectation over the truth's layouts.
 """
@@ -38,7 +38,9 @@ class StudySettings:
     layouts: int = field(default=1000, metadata={"range": (2, MAX_LAYOUTS)})
     """the truth's random layouts each number is an exact mean over"""
     weight_step: float = 0.05
-    """step of the weight grid w = 0, step, ..., 1 (it must divide 1)"""
+    """step of the linear weight grid w = 0, step, ..., 1 (it must divide 1)"""
+    shift_step: float = 0.1
+    """step of the shifts tau log(w / (1 - w)) in -1..1 whose weights Eq. 9's grid adds"""
     dqn: bool = True
     """also the shipped DQN skills, at the taus the library holds"""
     workers: int = field(default=os.cpu_count() or 1, metadata={"range": (1, 256)})
@@ -68,9 +70,12 @@ def main(settings: StudySettings) -> None:
         dvs=settings.dvs,
         layouts=settings.layouts,
         weight_step=settings.weight_step,
+        shift_step=settings.shift_step,
         dqn=settings.dqn,
     )
     out = Path(settings.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file; give a directory")
     with writing(out):
         for name in FILES:
             check_new(out / name, settings.force, other="directory")
