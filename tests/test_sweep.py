@@ -85,7 +85,10 @@ def test_the_sweep_and_the_report_of_its_recordings_write_one_table(small, tmp_p
         return [line for line in text.splitlines() if line.startswith(("| ", "- "))]
 
     from_runs = table((out / "results.md").read_text())
-    assert len(from_runs) == 1 + 4 + 2  # the header, 4 settings, the best setting of each bandit
+    rows = [line for line in from_runs if line.startswith("| ") or "mean reward" in line]
+    assert len(rows) == 1 + 4 + 2  # the header, 4 settings, the best setting of each bandit
+    # Then the paired comparisons, and HOO's two settings, which chose alike on both seeds.
+    assert "- hoo (rho=0.6, v1=0.4), hoo (rho=0.8, v1=0.2) (paper, 2 seeds)" in from_runs
     assert from_runs == table((tmp_path / "report.md").read_text())
 
 
