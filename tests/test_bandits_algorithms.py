@@ -317,6 +317,37 @@ def test_lints_with_r_zero_is_greedy():
         b.update(w, 2.0, X1)
 
 
+@pytest.mark.parametrize("d", [5, 100])
+def test_lints_r_zero_chooses_as_linucb_alpha_zero_when_ties_go_the_same_way(d):
+    """With ties broken alike (the lowest arm), they are one algorithm; with ties broken at
+    random each by its own generator (the default), they part at the first tie."""
+    rng = np.random.default_rng(3)
+    truth = rng.normal(size=d)
+    ucb = bandits.make("linucb", seed=0, alpha=0.0, context_dim=d, ties="first")
+    ts = bandits.make("lints", seed=1, R=0.0, context_dim=d, ties="first")
+    for _ in range(300):
+        x = rng.uniform(0.0, 5.0, d)
+        w = ucb.select(x)
+        assert ts.select(x).tolist() == w.tolist()
+        reward = float(w[0] * (truth @ x) / d + rng.normal(0.0, 0.1))
+        ucb.update(w, reward, x)
+        ts.update(w, reward, x)
+
+
+@pytest.mark.parametrize("R", [1.0, math.sqrt(2.0)])
+def test_lints_with_a_large_r_chooses_as_random_play(R):
+    """At R = 1 (v about 105 at d = 100) the sampled noise outweighs what 300 rewards teach:
+    fed opposite rewards, two bandits of one seed choose alike, as play blind to rewards would."""
+    rng = np.random.default_rng(4)
+    a, b = (bandits.make("lints", seed=0, R=R, context_dim=100) for _ in range(2))
+    for _ in range(300):
+        x = rng.uniform(0.0, 5.0, 100)
+        w = a.select(x)
+        assert b.select(x).tolist() == w.tolist()
+        a.update(w, float(w[0]), x)
+        b.update(w, float(-w[0]), x)
+
+
 # ----------------------------------------------------------------------------- HOO
 
 
