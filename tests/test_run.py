@@ -19,7 +19,7 @@ from lab.loop.reference import play_run
 from lab.loop.runs import Runs
 from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec
-from lab.loop.truth import Truth
+from lab.loop.truth import Play, Truth
 from lab.oracle.evaluate import play_greedy
 from lab.record.reader import read_run
 from skills import compose
@@ -88,6 +88,24 @@ def test_runs_equal_the_plain_reference_loop(source):
         returns, regrets = play_run(spec, skills_source, truth, iterations, max_steps=200)
         assert runs.rewards[i] == returns
         assert runs.regrets[i] == regrets
+
+
+def test_greedy_games_cut_short_in_a_cycle_score_as_played_to_the_step_limit():
+    """Under max-weighted an edge weight leaves max(Q, 0): ties, and the agent cycles until the
+    step limit. Runs stops such a game when its agent comes back to a cell, the reference loop
+    plays it out: the same returns, with some games that cycled to the limit among them."""
+    truth = Truth(ORACLE, n_layouts=50, max_steps=200, play=Play(rule="max-weighted"))
+    specs = [RunSpec("ucb", {"alpha": 1.0}, seed=3), RunSpec("exp3", {"gamma": 0.5}, seed=4)]
+    runs = Runs(specs, ORACLE, truth, max_steps=200)
+    for _ in range(30):
+        runs.step_all()
+    runs.close()
+    for i, spec in enumerate(specs):
+        returns, regrets = play_run(spec, ORACLE, truth, 30, max_steps=200)
+        assert runs.rewards[i] == returns
+        assert runs.regrets[i] == regrets
+    cycled = [r for rewards in runs.rewards for r in rewards if r == pytest.approx(-0.1 * 200)]
+    assert len(cycled) >= 2
 
 
 def test_the_truth_is_the_mean_return_of_playing_in_the_env():

@@ -30,7 +30,7 @@ import bandits
 import lab
 import skills
 from bandits.arms import ArmsBandit
-from lab.env.game import episode_returns
+from lab.env.game import SIZE, episode_returns
 from lab.env.vector import CollectVectorEnv
 from lab.loop.preferences import Preference
 from lab.loop.results import (
@@ -183,12 +183,30 @@ class Runs:
         self.t += 1
 
     def _play(self, weights: np.ndarray, recorded: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Every game's episode: the object collected (-1: none) and its steps. A greedy game
+        whose agent comes back to a cell it has stood on is in a cycle it never leaves (its
+        objects stay put, and its action is a function of the layout): it is scored then as
+        the step limit would end it, with no object and `max_steps` steps, unless its frames
+        are recorded."""
         n = len(self.specs)
         going = np.ones(n, dtype=bool)
         collected = np.full(n, -1)
         steps = np.zeros(n, dtype=np.int64)
         actions = np.zeros(n, dtype=np.int64)
+        greedy = self.play.policy == "greedy"
+        stood = np.zeros((n, SIZE * SIZE), dtype=bool)
+        watched = np.zeros(n, dtype=bool)
+        watched[recorded] = True
         while going.any():
+            if greedy:
+                games = np.flatnonzero(going)
+                cells = self.env.state[games, 0]
+                cycling = games[stood[games, cells] & ~watched[games]]
+                stood[games, cells] = True
+                steps[cycling] = self.env.max_steps
+                going[cycling] = False
+                if not going.any():
+                    break
             games = np.flatnonzero(going)
             # Games in the same state see the same frame: one forward pass per distinct frame.
             layouts, first, copies = np.unique(
