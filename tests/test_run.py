@@ -259,3 +259,17 @@ def test_ctrl_c_in_the_start_up_is_one_line(tmp_path):
     out, err = process.communicate(timeout=60)
     assert process.returncode in STOPPED, out + err
     assert err == "lab run: stopped by Ctrl-C\n", err
+
+
+def test_each_skills_series_has_its_objects_colour(tmp_path):
+    play(SPECS[:1], 2, record_to=lambda spec: tmp_path / "run.rrd")
+    colours = {}
+    for chunk in RrdReader(str(tmp_path / "run.rrd")).stream():
+        batch = chunk.to_record_batch()
+        if "SeriesLines:colors" in batch.schema.names:
+            packed = batch.column("SeriesLines:colors")[0].as_py()[0]
+            colours[str(chunk.entity_path)] = packed >> 8  # 0xRRGGBBAA
+    purple, beige = 0xA349A4, 0xE0D1AF  # lab.env.game.COLOURS, as the board draws them
+    assert colours["/bandit/weight/purple_circle"] == purple
+    assert colours["/bandit/weight/beige_square"] == beige
+    assert colours["/bandit/estimate/purple_circle"] == purple

@@ -55,7 +55,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from lab.env.game import ACTION_NAMES
-from lab.record.palette import shade, value_map_image
+from lab.record.palette import shade, skill_colours, value_map_image
 from lab.record.reader import rows_before
 
 APP_ID = "composition-lab"
@@ -147,17 +147,24 @@ class RunRecording:
             "/bandit/mean_reward": "mean R",
             "/bandit/regret": "regret",
         }
-        for name in self.skills:
-            styles[f"/bandit/estimate/{name}"] = f"bandit's estimate, {name}"
-            styles[f"/bandit/mean_weight/{name}"] = f"mean chosen w, {name}"
         for entity, name in styles.items():
             self.stream.log(entity, rr.SeriesLines(names=name), static=True)
+        for name in self.skills:  # each skill's series in its object's colour
+            for entity, label, tint in (
+                ("weight", f"w_t, {name}", 0.0),
+                ("estimate", f"bandit's estimate, {name}", 0.0),
+                ("mean_weight", f"mean chosen w, {name}", 0.5),
+            ):
+                colour = skill_colours(self.skills, tint)[name]
+                line = rr.SeriesLines(names=label, colors=colour)
+                self.stream.log(f"/bandit/{entity}/{name}", line, static=True)
         low_high = None if contextual else oracle.get("best_interval")
         self.best_weights = {}
         if low_high and len(self.skills) > 2:
             self.best_weights = dict(zip(self.skills, oracle["best_weights"], strict=True))
             for name, w in self.best_weights.items():
-                line = rr.SeriesLines(names=f"oracle's best w, {name} {w:.2f}")
+                colour = skill_colours(self.skills, 0.3)[name]
+                line = rr.SeriesLines(names=f"oracle's best w, {name} {w:.2f}", colors=colour)
                 self.stream.log(f"/oracle/best_weight/{name}", line, static=True)
         elif low_high:
             low, high = low_high
