@@ -21,7 +21,7 @@ from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec
 from lab.loop.truth import Play, Truth
 from lab.oracle.evaluate import play_greedy
-from lab.record.reader import read_run
+from lab.record.reader import read_run, recording_id
 from skills import compose
 
 ORACLE = load_source("oracle")
@@ -273,3 +273,12 @@ def test_each_skills_series_has_its_objects_colour(tmp_path):
     assert colours["/bandit/weight/purple_circle"] == purple
     assert colours["/bandit/weight/beige_square"] == beige
     assert colours["/bandit/estimate/purple_circle"] == purple
+
+
+def test_runs_of_one_name_get_recording_ids_of_their_own(tmp_path):
+    ids = []
+    for k in range(2):
+        play(SPECS[:1], 1, record_to=lambda spec, k=k: tmp_path / f"{k}.rrd")
+        ids.append(recording_id(tmp_path / f"{k}.rrd"))
+    name = SPECS[0].name
+    assert ids[0] != ids[1] and all(i.startswith(f"{name}-") for i in ids)

@@ -17,7 +17,7 @@ from conftest import STOPPED
 from lab.cli import main
 from lab.commands.sweep import SweepSettings
 from lab.loop.paper import TABLE_1
-from lab.record.reader import read_run
+from lab.record.reader import read_run, recording_id
 
 SMALL = [
     "--algorithms", "hoo", "linucb", "--settings", "2", "--seeds", "0", "43",
@@ -122,9 +122,13 @@ def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop, resu
         assert "the same command resumes from the last checkpoint" in stdout
     stopped_at = json.loads(checkpoint.read_text())["t"]
     assert 0 < stopped_at < 50
+    ids = {path.name: recording_id(path) for path in (out / "runs").glob("*.rrd")}
     assert sweep(out, "--executor", resume_with) == uninterrupted
     run = read_run(next((out / "runs").glob("hoo-*.rrd")))
     assert list(run.iteration) == list(range(50))  # the rewritten recording has no repeats
+    # Each resumed recording is still the recording it was: one id, its run's name first.
+    assert ids and {name: recording_id(out / "runs" / name) for name in ids} == ids
+    assert all(rid.startswith(name.removesuffix(".rrd") + "-") for name, rid in ids.items())
 
 
 def test_the_ray_executor_gives_the_same_results(small, tmp_path):

@@ -77,6 +77,15 @@ def _recovered_prefix(path: Path, scratch: Path) -> Path:
     return fixed
 
 
+def recording_id(path: Path) -> str | None:
+    """The recording id of the file's first recording (None if it cannot be read)."""
+    try:
+        found = RrdReader(str(path)).recordings()
+    except (OSError, ValueError, RuntimeError):
+        return None
+    return found[0].recording_id if found else None
+
+
 def rows_before(path: Path, iteration: int) -> list[Chunk]:
     """The temporal rows a recording logged before `iteration` (what a resumed run keeps)."""
     kept = []

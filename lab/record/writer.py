@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import json
 import os
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -56,10 +57,15 @@ import rerun.blueprint as rrb
 
 from lab.env.game import ACTION_NAMES
 from lab.record.palette import shade, skill_colours, value_map_image
-from lab.record.reader import rows_before
+from lab.record.reader import recording_id, rows_before
 
 APP_ID = "composition-lab"
 GREY = (150, 150, 150)
+
+
+def new_recording_id(name: str) -> str:
+    """A recording id of its own for a run named `name`: the name, then a random suffix."""
+    return f"{name}-{uuid.uuid4().hex[:8]}"
 
 
 def blueprint(skill_names: list[str], contextual: bool, bandit: str) -> rrb.Blueprint:
@@ -128,9 +134,9 @@ class RunRecording:
         batcher = (
             rr.ChunkBatcherConfig(flush_tick=3600.0, flush_num_bytes=64 << 20) if batched else None
         )
-        self.stream = rr.RecordingStream(
-            APP_ID, recording_id=config["name"], batcher_config=batcher
-        )
+        # Its own id, so that runs of one name stay apart in one viewer; a resumed run keeps its.
+        run_id = (recording_id(self.path) if resumed else None) or new_recording_id(config["name"])
+        self.stream = rr.RecordingStream(APP_ID, recording_id=run_id, batcher_config=batcher)
         contextual = bool(config.get("contextual"))
         # A resumed file is rewritten beside itself, then renamed over the old one: a kill
         # meanwhile leaves the old file whole (the stream goes on writing to the renamed file).
@@ -295,7 +301,7 @@ class RunRecording:
 def training_curves(path: str | Path, task: str) -> Callable[[int, dict[str, float]], None]:
     """A logger of training curves to the .rrd `path`: `log(env_step, {name: value})` writes
     /train/<name> on the timeline `env_step`, flushed at once."""
-    stream = rr.RecordingStream(f"{APP_ID}-train", recording_id=f"train-{task}")
+    stream = rr.RecordingStream(f"{APP_ID}-train", recording_id=new_recording_id(f"train-{task}"))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     stream.save(path)
 
