@@ -3,6 +3,7 @@ and stops when Ctrl-C reaches `replay`; bad paths and ports are refused before a
 
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from lab.commands.replay import ReplaySettings, main
+from lab.commands.replay import ReplaySettings, main, recordings_of
 from lab.record.viewer import has_display, rerun_binary, viewer_argv
 from lab.record.writer import RunRecording
 
@@ -77,13 +78,14 @@ def listeners(port: int) -> set[str]:
     return found
 
 
-def test_without_a_display_the_web_viewer_serves_on_loopback_until_ctrl_c(
-    recording, rerun_env, tmp_path
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_without_a_display_the_web_viewer_serves_on_loopback_until_stopped(
+    recording, rerun_env, tmp_path, stop
 ):
     port, grpc_port = free_ports(2)
     code = (
-        "from lab.commands.replay import ReplaySettings, main; "
-        f"main(ReplaySettings({str(recording)!r}, port={port}, grpc_port={grpc_port}))"
+        "from lab.commands.replay import ReplaySettings, main, recordings_of; "
+        f"main(ReplaySettings(({str(recording)!r},), port={port}, grpc_port={grpc_port}))"
     )
     log = tmp_path / "viewer.log"
     with log.open("w") as stderr:
@@ -111,7 +113,7 @@ def test_without_a_display_the_web_viewer_serves_on_loopback_until_ctrl_c(
         assert response.status == 200 and b"Rerun SDK-bundled web viewer" in page
         assert listeners(port) == {"0100007F"} and listeners(grpc_port) == {"0100007F"}
 
-        child.send_signal(signal.SIGINT)
+        child.send_signal(stop)
         out, _ = child.communicate(timeout=20)
         assert child.returncode == 0, log.read_text()
         assert out == "Rerun viewer stopped.\n"
@@ -125,9 +127,9 @@ def test_without_a_display_the_web_viewer_serves_on_loopback_until_ctrl_c(
 
 
 def test_the_native_viewer_is_used_where_there_is_a_display(recording, monkeypatch):
-    native = viewer_argv(recording, grpc_port=9292, web_port=None)
+    native = viewer_argv([recording], grpc_port=9292, web_port=None)
     assert native == [str(rerun_binary()), str(recording), "--bind", "127.0.0.1", "--port", "9292"]
-    web = viewer_argv(recording, grpc_port=9292, web_port=9191)
+    web = viewer_argv([recording], grpc_port=9292, web_port=9191)
     assert web == [*native, "--web-viewer", "--web-viewer-port", "9191"]
     with open(native[0], "rb") as binary:
         assert binary.read(2) != b"#!"  # the binary itself, not a script around it
@@ -142,18 +144,33 @@ def test_bad_paths_and_ports_are_refused_before_anything_starts(recording, tmp_p
     with pytest.raises(ValueError, match="give the recording"):
         ReplaySettings()
     with pytest.raises(FileNotFoundError, match="no such recording file: .*missing.rrd"):
-        main(ReplaySettings(str(tmp_path / "missing.rrd")))
+        main(ReplaySettings((str(recording), str(tmp_path / "missing.rrd"))))
     (tmp_path / "notes.txt").write_text("not a recording")
-    for path in (tmp_path / "notes.txt", tmp_path):
-        with pytest.raises(ValueError, match=f"a recording is an .rrd file, got {path}"):
-            main(ReplaySettings(str(path)))
+    with pytest.raises(ValueError, match=f"a recording is an .rrd file, got {tmp_path}/notes"):
+        main(ReplaySettings((str(tmp_path / "notes.txt"),)))
+    with pytest.raises(ValueError, match=f"no .rrd files in {tmp_path}"):
+        main(ReplaySettings((str(tmp_path),)))
     with pytest.raises(ValueError, match="--port must be a port in 1..65535, got 0"):
-        ReplaySettings(str(recording), port=0)
+        ReplaySettings((str(recording),), port=0)
     with pytest.raises(ValueError, match="--port and --grpc-port must differ, both are 9000"):
-        ReplaySettings(str(recording), port=9000, grpc_port=9000)
+        ReplaySettings((str(recording),), port=9000, grpc_port=9000)
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
         with pytest.raises(ValueError, match=f"--port {port}: 127.0.0.1:{port} is taken"):
-            main(ReplaySettings(str(recording), port=port, grpc_port=free_ports(1)[0], web=True))
+            settings = ReplaySettings(
+                (str(recording),), port=port, grpc_port=free_ports(1)[0], web=True
+            )
+            main(settings)
+
+
+def test_several_files_and_a_sweeps_directory_open_in_one_viewer(recording, tmp_path):
+    sweep = tmp_path / "sweep" / "runs"
+    sweep.mkdir(parents=True)
+    for name in ("b.rrd", "a.rrd"):
+        shutil.copy(recording, sweep / name)
+    files = recordings_of((str(recording), str(tmp_path / "sweep")))
+    assert files == [recording, sweep / "a.rrd", sweep / "b.rrd"]
+    argv = viewer_argv(files, grpc_port=9292, web_port=None)
+    assert argv[1:4] == [str(f) for f in files]

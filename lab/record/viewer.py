@@ -13,6 +13,7 @@ import os
 import socket
 import subprocess
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from urllib.parse import quote
 
@@ -36,18 +37,19 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def viewer_argv(path: str | Path, grpc_port: int, web_port: int | None) -> list[str]:
-    """The Rerun command line that opens a recording: natively, or as a web viewer on
-    `web_port` when one is given."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no such recording file: {path}")
-    if not path.is_file() or path.suffix != ".rrd":
-        raise ValueError(f"a recording is an .rrd file, got {path}")
-    with path.open("rb") as file:
-        if file.read(4) != RRD_MAGIC:
-            raise ValueError(f"{path} is not a Rerun recording (it does not start as an .rrd)")
-    argv = [str(rerun_binary()), str(path), "--bind", HOST, "--port", str(grpc_port)]
+def viewer_argv(paths: Sequence[str | Path], grpc_port: int, web_port: int | None) -> list[str]:
+    """The Rerun command line that opens recordings, all in one viewer: natively, or as a web
+    viewer on `web_port` when one is given."""
+    for path in map(Path, paths):
+        if not path.exists():
+            raise FileNotFoundError(f"no such recording file: {path}")
+        if not path.is_file() or path.suffix != ".rrd":
+            raise ValueError(f"a recording is an .rrd file, got {path}")
+        with path.open("rb") as file:
+            if file.read(4) != RRD_MAGIC:
+                raise ValueError(f"{path} is not a Rerun recording (it does not start as an .rrd)")
+    files = [str(path) for path in paths]
+    argv = [str(rerun_binary()), *files, "--bind", HOST, "--port", str(grpc_port)]
     if web_port is not None:
         argv += ["--web-viewer", "--web-viewer-port", str(web_port)]
     return argv
