@@ -25,7 +25,7 @@ def test_mistakes_print_one_line_and_exit_2():
         (("demo", "--skills", "red_circle", "beige_square"), "unknown task 'red_circle'"),
         (("demo", "--layouts", "0"), "--layouts must be a whole number in 1..100000, got 0"),
         (("fly",), "invalid choice: 'fly'"),
-        (("replay",), "required: PATH"),
+        (("replay",), "give the recording (.rrd) to open"),
         (("replay", "nothing.rrd"), "no such recording file: nothing.rrd"),
         (("report", "/no/such/dir"), "no such recording file or directory"),
         ((), "required: COMMAND"),
