@@ -309,10 +309,24 @@ def test_nothing_readable_is_a_clear_error(recordings, tmp_path, capsys):
         main(ReportSettings(paths=("nowhere",), out=str(tmp_path)))
 
 
+def mid_message(data: bytes, fraction: float) -> int:
+    """An offset in the middle of the payload of the message that holds `fraction` of an .rrd:
+    after the 12-byte file header, each message is (kind, length) as two little-endian u64,
+    then its payload. (A cut at a fixed fraction can land on a boundary: the recordings' random
+    ids change the compressed sizes.)"""
+    target, start = int(len(data) * fraction), 12
+    while True:
+        length = int.from_bytes(data[start + 8 : start + 16], "little")
+        end = start + 16 + length
+        if end > target and length > 1:
+            return start + 16 + length // 2
+        start = end
+
+
 def test_a_file_cut_mid_message_is_read_up_to_the_cut(recordings, tmp_path):
     whole = (recordings / "continuous" / "hoo-0.rrd").read_bytes()
     cut = tmp_path / "cut.rrd"
-    cut.write_bytes(whole[: int(len(whole) * 0.6)])
+    cut.write_bytes(whole[: mid_message(whole, 0.6)])
     with pytest.raises(RuntimeError, match="exceeds file size"):
         RrdReader(cut).stream().collect()
     run = read_run(cut)

@@ -63,7 +63,7 @@ def main(settings: StudySettings) -> None:
 
     from lab.loop.study import StudyGrid, study_map
     from lab.record.study import record_map
-    from lab.report.study import ROWS, grid_of, region_summary, write_study
+    from lab.report.study import region_summary, tensors, write_study
 
     grid = StudyGrid(
         taus=settings.taus,
@@ -98,36 +98,9 @@ def main(settings: StudySettings) -> None:
         seconds = time.monotonic() - start
         command = command_line("study", settings, leave_out=("force", "workers"))
         write_study(cells, out, command, seconds)
-        dvs = sorted(set(grid.dvs))
-        colours = {"w_star": (0.0, 1.0), "shift": (-1.0, 1.0)} | {
-            name: limits for name, _, limits, _ in ROWS if name != "log_odds"
-        }
-        colours["best"] = None
-        maps, axes = {}, []
-        for kind in sorted({c.skills for c in cells}, key=lambda k: k != "oracle"):
-            taus = sorted({c.tau for c in cells if c.skills == kind})
-            axes.append(f"{kind}: tau = {', '.join(f'{t:g}' for t in taus)} (left to right)")
-            for policy in grid.policies:
-                for rule in grid.rules:
-                    mine = [
-                        c for c in cells if (c.skills, c.policy, c.rule) == (kind, policy, rule)
-                    ]
-                    for name, limits in colours.items():
-                        matrix = grid_of(mine, name, taus, dvs)
-                        maps[f"{kind}/{policy}/{rule}/{name}"] = (matrix, limits)
-        axes.insert(0, f"Each tensor is [dv, tau]: dv = {', '.join(f'{d:g}' for d in dvs[::-1])}")
-        axes[0] += " (top to bottom)"
-        table = "\n".join(
-            [
-                "# lab study",
-                "",
-                f"`{command}`",
-                "",
-                *(f"- {a}" for a in axes),
-                "",
-                *region_summary(cells),
-            ]
-        )
+        maps, axes = tensors(cells)
+        lines = ["# lab study", "", f"`{command}`", "", *(f"- {a}" for a in axes), ""]
+        table = "\n".join([*lines, *region_summary(cells)])
         figures = {"map": out / "map.png", "dqn": out / "dqn.png"}
         record_map(out / "map.rrd", maps, figures, table)
     print("\n".join(region_summary(cells)))

@@ -198,16 +198,16 @@ class Runs:
         watched = np.zeros(n, dtype=bool)
         watched[recorded] = True
         while going.any():
-            if greedy:
-                games = np.flatnonzero(going)
-                cells = self.env.state[games, 0]
-                cycling = games[stood[games, cells] & ~watched[games]]
-                stood[games, cells] = True
-                steps[cycling] = self.env.max_steps
-                going[cycling] = False
-                if not going.any():
-                    break
             games = np.flatnonzero(going)
+            if greedy:
+                cells = self.env.state[games, 0]
+                cycling = stood[games, cells] & ~watched[games]
+                stood[games, cells] = True
+                steps[games[cycling]] = self.env.max_steps
+                going[games[cycling]] = False
+                games = games[~cycling]
+                if not games.size:
+                    break
             # Games in the same state see the same frame: one forward pass per distinct frame.
             layouts, first, copies = np.unique(
                 self.env.state[games], axis=0, return_index=True, return_inverse=True

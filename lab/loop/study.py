@@ -274,10 +274,6 @@ def pair_cells(grid: StudyGrid, kind: str, tau: float) -> list[Cell]:
     return cells
 
 
-def _pair_cells(task: tuple[StudyGrid, str, float]) -> list[Cell]:
-    return pair_cells(*task)
-
-
 def study_map(
     grid: StudyGrid, workers: int = 1, done: Callable[[str, float], None] = lambda k, t: None
 ) -> list[Cell]:
@@ -301,6 +297,6 @@ def _computed(
     # Spawned, not forked: a forked child of a process that has run torch can hang.
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = {pool.submit(_pair_cells, task): task[1:] for task in tasks}
+        futures = {pool.submit(pair_cells, *task): task[1:] for task in tasks}
         for future in as_completed(futures):
             yield futures[future], future.result()

@@ -162,14 +162,17 @@ class Truth:
         if len(source.names) < 2:
             raise ValueError(f"runs compose two or more skills, got {list(source.names)}")
         self.n_skills = len(source.names)
+        self.source_names = tuple(source.names)
         self._custom_grid = weights is not None
-        self.weights = weight_grid(self.n_skills) if weights is None else weights
+        self.weights = (
+            np.array([self.vector(w) for w in weights])
+            if self._custom_grid
+            else weight_grid(self.n_skills)
+        )
         """the weight vectors [G, n_skills] `curve` and `best` tabulate (`weight_grid` unless
-        `weights` says otherwise)"""
+        `weights` says otherwise, each checked by `vector`)"""
         self.layouts = random_layouts(np.random.default_rng(TRUTH_SEED), n_layouts)
         self.tau, self.max_steps, self.play = source.tau, max_steps, play
-        self.source_names = tuple(source.names)
-        self.weights = np.array([self.vector(w) for w in self.weights])
         self.policy_tau = play.tau if play.tau is not None else source.tau
         self._rule = skills.composition(play.rule)
         key = {"source": source.describe(), "names": source.names, "layouts": n_layouts}

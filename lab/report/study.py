@@ -68,6 +68,36 @@ def grid_of(cells: Sequence[Cell], name: str, taus: list[float], dvs: list[float
     return np.clip(out, -LOG_ODDS, LOG_ODDS) if name == "log_odds" else out
 
 
+TENSOR_RANGES = {
+    "w_star": (0.0, 1.0),
+    "shift": (-1.0, 1.0),
+    **{name: limits for name, _, limits, _ in ROWS if name != "log_odds"},
+    "best": None,
+}
+"""The numbers map.rrd holds as heat maps, and their colour ranges (None: the viewer's own)."""
+
+
+def tensors(
+    cells: Sequence[Cell],
+) -> tuple[dict[str, tuple[np.ndarray, tuple[float, float] | None]], list[str]]:
+    """The heat maps of map.rrd, by entity path below /map (`skills/policy/rule/number`: a
+    matrix [dv, tau] and its colour range), and lines that name their axes."""
+    dvs = sorted({c.dv for c in cells})
+    maps: dict[str, tuple[np.ndarray, tuple[float, float] | None]] = {}
+    axes = [
+        f"Each tensor is [dv, tau]: dv = {', '.join(f'{d:g}' for d in dvs[::-1])} (top to bottom)"
+    ]
+    for kind in sorted({c.skills for c in cells}, key=lambda k: k != "oracle"):
+        taus = sorted({c.tau for c in cells if c.skills == kind})
+        axes.append(f"{kind}: tau = {', '.join(f'{t:g}' for t in taus)} (left to right)")
+        panels = {(c.policy, c.rule) for c in cells if c.skills == kind}
+        for policy, rule in sorted(panels, key=lambda p: (p[0] != "greedy", p)):
+            mine = [c for c in cells if (c.skills, c.policy, c.rule) == (kind, policy, rule)]
+            for name, limits in TENSOR_RANGES.items():
+                maps[f"{kind}/{policy}/{rule}/{name}"] = (grid_of(mine, name, taus, dvs), limits)
+    return maps, axes
+
+
 def outline(ax: Axes, region: np.ndarray) -> None:
     """Draw the border of the True cells of `region` [rows, cols] (image coordinates)."""
     rows, cols = region.shape
