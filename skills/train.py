@@ -46,6 +46,13 @@ from skills.threads import use_threads
 
 LOG_EVERY = 5_000
 """Environment steps between two points of the training curves."""
+EVALUATE_EVERY = 20_000
+"""Environment steps between two calls of `train`'s `evaluate`, by default."""
+
+QValues = Callable[[np.ndarray], np.ndarray]
+"""Frames uint8 [B, H, W, C] to Q-values [B, actions] (numpy)."""
+Evaluate = Callable[[int, QValues], dict[str, float]]
+"""`evaluate(env_step, q)`: scalars about the network as it is at that step (`train`)."""
 
 
 @dataclass(frozen=True)
@@ -205,17 +212,40 @@ def train(
     progress: bool = True,
     log: Callable[[int, dict[str, float]], None] | None = None,
     flush_denormals: bool = True,
+    evaluate: Evaluate | None = None,
+    evaluate_every: int = EVALUATE_EVERY,
 ) -> Skill:
     """Learn a skill on the vector env `make_env(settings.envs)` and return it.
 
     `metadata` (e.g. the task) is stored with the skill beside the settings and training record.
-    `log(env_step, scalars)` is called with the training curves when given. `flush_denormals`
-    False keeps denormal floats (slower, the same weights; for benchmarks).
+    `log(env_step, scalars)` is called with the training curves when given: every LOG_EVERY env
+    steps once updates have begun, and at each evaluation. `flush_denormals` False keeps
+    denormal floats (slower, the same weights; for benchmarks).
+
+    `evaluate(env_step, q)`, when given, is called every `evaluate_every` env steps once updates
+    have begun, and at the last step; `q` gives the online network's Q-values of frames as they
+    are at that step (no gradient, the network's mode and state left as they were). The scalars
+    it returns go to `log` with that step's curves. It sees nothing of training's generators, so
+    the weights are those of the same training without it; its time is left out of
+    steps_per_second.
     """
+    if evaluate is not None and (
+        not isinstance(evaluate_every, numbers.Integral)
+        or isinstance(evaluate_every, bool)
+        or evaluate_every < 1
+    ):
+        raise ValueError(f"evaluate_every must be a whole number >= 1, got {evaluate_every!r}")
     flushed = denormals_flushed() if flush_denormals else nullcontext()
     with use_threads(settings.threads), flushed:
         return _train(
-            make_env, settings, dict(metadata or {}), architecture or Architecture(), progress, log
+            make_env,
+            settings,
+            dict(metadata or {}),
+            architecture or Architecture(),
+            progress,
+            log,
+            evaluate,
+            int(evaluate_every),
         )
 
 
@@ -279,7 +309,9 @@ class Experience:
         return float(np.mean(self.finished)) if self.finished else float("nan")
 
 
-def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
+def _train(
+    make_env, settings, metadata, architecture, progress, log, evaluate, evaluate_every
+) -> Skill:
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
     # The memory never holds more than training stores, so it need never be larger.
@@ -290,10 +322,14 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
     target.load_state_dict(online.state_dict())
     optimiser = torch.optim.Adam(online.parameters(), lr=settings.learning_rate, fused=True)
 
+    def q_values(frames: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return online(torch.from_numpy(np.ascontiguousarray(frames))).numpy()
+
     updates, credit, loss_value = 0, 0.0, float("nan")
-    start = time.perf_counter()
+    start, evaluating = time.perf_counter(), 0.0
     bar = tqdm(total=settings.steps, disable=not progress, unit="step", smoothing=0.05)
-    step, next_log = 0, LOG_EVERY
+    step, next_log, next_evaluate = 0, LOG_EVERY, evaluate_every
     while step < settings.steps:
         with torch.no_grad(), record_function("act"):
             greedy = experience.q(online, experience.state).argmax(dim=1).numpy()
@@ -314,14 +350,23 @@ def _train(make_env, settings, metadata, architecture, progress, log) -> Skill:
                 updates += 1
                 if updates % settings.target_update == 0:
                     target.load_state_dict(online.state_dict())
-        if step >= next_log and updates:
-            next_log += LOG_EVERY
+        log_due = step >= next_log
+        evaluate_due = evaluate is not None and (step >= next_evaluate or step >= settings.steps)
+        if (log_due or evaluate_due) and updates:
+            if log_due:
+                next_log += LOG_EVERY
             scalars = {
                 "episode_return": experience.mean_return(),
                 "loss": loss_value,
                 "epsilon": settings.epsilon(step),
-                "steps_per_second": step / (time.perf_counter() - start),
+                "steps_per_second": step / (time.perf_counter() - start - evaluating),
             }
+            if evaluate_due:
+                while next_evaluate <= step:
+                    next_evaluate += evaluate_every
+                began = time.perf_counter()
+                scalars.update(evaluate(step, q_values))
+                evaluating += time.perf_counter() - began
             bar.set_postfix(
                 ret=f"{scalars['episode_return']:.3f}", loss=f"{loss_value:.4f}", refresh=False
             )

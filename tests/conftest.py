@@ -2,6 +2,7 @@
 
 import os
 import signal
+import subprocess
 
 import pytest
 
@@ -30,3 +31,20 @@ STOPPED = (130, -signal.SIGINT)
 reports as 130). CPython 3.11 ends the process by SIGINT, whatever exit status it asked for,
 once a KeyboardInterrupt went through code run by `exec` (a dataclass or namedtuple being made
 when the signal came), even though the lab caught it and said "stopped"."""
+
+
+@pytest.fixture(scope="session")
+def rerun_env(tmp_path_factory) -> dict[str, str]:
+    """The environment of a test's `lab` and Rerun children: no display, unbuffered output,
+    and Rerun's config and data (analytics off) in a temporary home, not the user's."""
+    from lab.record.viewer import rerun_binary
+
+    home = tmp_path_factory.mktemp("rerun-home")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(
+        XDG_CONFIG_HOME=str(home / "config"), XDG_DATA_HOME=str(home / "data"), PYTHONUNBUFFERED="1"
+    )
+    subprocess.run(
+        [str(rerun_binary()), "analytics", "disable"], env=env, check=True, capture_output=True
+    )
+    return env

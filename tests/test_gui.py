@@ -8,9 +8,7 @@ measures time; `benchmarks/gui_speed.py` does. Who may connect is tests/test_gui
 
 import json
 import re
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -18,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from playwright.sync_api import Page, expect, sync_playwright
+from playwright.sync_api import Page, expect
 from rerun.chunk import RrdReader
+from servers import chromium, free_ports
 
 import bandits
 import skills
@@ -53,12 +52,6 @@ W = "w (purple_circle); beige_square gets 1 - w"
 """The one weight slider of two skills: the first skill's weight w."""
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 def start_lab_gui(argv: list[str]) -> tuple[subprocess.Popen, list[str]]:
     """A real `lab gui` process started with `argv`, and its output up to the line that gives
     its URL (the last line, if it got that far)."""
@@ -73,14 +66,8 @@ def start_lab_gui(argv: list[str]) -> tuple[subprocess.Popen, list[str]]:
 
 @pytest.fixture(scope="module")
 def browser():
-    if shutil.which("chromium") is None:
-        pytest.fail("Debian's chromium is needed: apt-get install -y chromium")
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(
-            executable_path=shutil.which("chromium"), args=CHROMIUM_FLAGS
-        )
+    with chromium(CHROMIUM_FLAGS) as browser:
         yield browser
-        browser.close()
 
 
 @pytest.fixture
@@ -91,7 +78,7 @@ def live(tmp_path):
         session = Session(
             "oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd", files=tmp_path
         )
-        served = LiveGui(session, "127.0.0.1", free_port())
+        served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
         yield served
         served.close()
 
@@ -304,7 +291,7 @@ def test_a_bad_entry_is_refused_with_a_message(live, page):
 
 
 def test_ctrl_c_stops_a_real_lab_gui(browser, request):
-    port = free_port()
+    port = free_ports(1)[0]
     argv = [sys.executable, "-m", "lab", "gui", "--skills", "oracle", "--truth-layouts", "50"]
     process, lines = start_lab_gui([*argv, "--port", str(port)])
     try:
@@ -356,7 +343,7 @@ def lab_gui(*options: str) -> subprocess.Popen:
     """A real `lab gui` on the oracle skills and a free port, its output in one pipe."""
     argv = [sys.executable, "-m", "lab", "gui", "--skills", "oracle", "--truth-layouts", "20"]
     return subprocess.Popen(
-        [*argv, "--port", str(free_port()), *options],
+        [*argv, "--port", str(free_ports(1)[0]), *options],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

@@ -22,7 +22,8 @@ import pytest
 import viser
 import viser._messages
 from playwright.sync_api import expect
-from test_gui import SCREENSHOTS, TIMEOUT_MS, browser, free_port, open_page
+from servers import free_ports
+from test_gui import SCREENSHOTS, TIMEOUT_MS, browser, open_page
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 from websockets.typing import Subprotocol
@@ -43,7 +44,7 @@ def live(tmp_path):
     """A fresh `lab gui` in this process, its files directory `tmp_path / "files"`."""
     with skills.use_threads(1):
         session = Session("oracle", truth_layouts=20, max_steps=200, files=tmp_path / "files")
-        served = LiveGui(session, "127.0.0.1", free_port())
+        served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
         yield served
         served.close()
 

@@ -15,6 +15,7 @@ import sys
 import numpy as np
 import pytest
 from playwright.sync_api import Page, expect
+from servers import free_ports
 from test_gui import (
     SCREENSHOTS,
     TIMEOUT_MS,
@@ -22,7 +23,6 @@ from test_gui import (
     click,
     control,
     enter,
-    free_port,
     open_page,
     shows,
     slide,
@@ -108,7 +108,14 @@ def lab_gui_three(tmp_path):
     """A real `lab gui --skills oracle --tasks purple_circle,beige_square,blue_circle
     --truth-layouts 300`: its URL, once it serves."""
     argv = [sys.executable, "-m", "lab", "gui", "--skills", "oracle", "--tasks", ",".join(THREE)]
-    argv += ["--truth-layouts", str(LAYOUTS), "--port", str(free_port()), "--files", str(tmp_path)]
+    argv += [
+        "--truth-layouts",
+        str(LAYOUTS),
+        "--port",
+        str(free_ports(1)[0]),
+        "--files",
+        str(tmp_path),
+    ]
     process, lines = start_lab_gui(argv)
     try:
         assert lines and lines[-1].startswith("lab gui: http://"), "".join(lines)
@@ -122,7 +129,7 @@ def lab_gui_three(tmp_path):
 def in_process(tmp_path, tasks: tuple[str, ...], layouts: int = LAYOUTS) -> LiveGui:
     with skills.use_threads(1):
         session = Session("oracle", layouts, max_steps=200, files=tmp_path, tasks=tasks)
-        return LiveGui(session, "127.0.0.1", free_port())
+        return LiveGui(session, "127.0.0.1", free_ports(1)[0])
 
 
 def test_three_skills_a_slider_each_their_weights_mu_and_the_best(

@@ -1,6 +1,6 @@
 """SIGKILL at random moments, 20 times each, to `lab run` and to one `lab sweep` resumed after
 every kill: nothing a run had already written is lost, and the sweep still ends with the
-results of one never stopped.
+results of one never stopped; a recording killed loses at most its last second.
 
 The moments are drawn from a seeded generator, after the process says it started (so that the
 kills fall in its work, not in Python's start-up) and spread over its iterations, checkpoints
@@ -13,6 +13,7 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -85,6 +86,44 @@ def test_a_killed_run_keeps_every_iteration_it_had_written(tmp_path):
         after = iterations(path)
         assert after[: len(seen)] == seen, f"kill {kill}: {len(seen)} -> {len(after)}"
         assert after == list(range(len(after))), f"kill {kill}: not 0..{len(after) - 1}"
+
+
+def test_a_killed_recording_loses_at_most_its_last_second(tmp_path):
+    """A writer that says each iteration it logged, killed after a random while: every
+    iteration it had logged a second before the kill is in the file."""
+    rng = random.Random("kill-second")
+    for kill in range(5):
+        path = tmp_path / f"second-{kill}.rrd"
+        code = (
+            "import time, numpy as np\n"
+            "from lab.record.writer import RunRecording\n"
+            f"recording = RunRecording({str(path)!r}, {CONFIG!r})\n"
+            "for t in range(10**6):\n"
+            "    recording.at(t)\n"
+            "    recording.iteration(np.array([0.5, 0.5]), 1.0, 1.0, 0.0, np.array([0.5, 0.5]))\n"
+            "    print(t, flush=True)\n"
+            "    time.sleep(0.002)\n"
+        )
+        child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=ENV)
+        said: list[tuple[float, int]] = []  # (when, iteration) as the parent heard it
+
+        def listen(child: subprocess.Popen = child, said: list = said) -> None:
+            for line in child.stdout:
+                said.append((time.monotonic(), int(line)))
+
+        listener = threading.Thread(target=listen)
+        listener.start()
+        while not said:
+            time.sleep(0.01)
+        time.sleep(rng.uniform(1.5, 3.0))
+        killed_at = time.monotonic()
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=30)
+        listener.join(timeout=30)
+        logged = max(t for when, t in said if when <= killed_at - 1.0)
+        kept = iterations(path)
+        assert kept == list(range(len(kept))), f"kill {kill}: not 0..{len(kept) - 1}"
+        assert len(kept) > logged, f"kill {kill}: {logged} logged a second before, {len(kept)} kept"
 
 
 SWEEP = [

@@ -14,8 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+from servers import free_ports
 
 from lab.commands.replay import ReplaySettings, main, recordings_of
+from lab.record.compare import comparison
+from lab.record.reader import read_chunks, read_run
 from lab.record.viewer import has_display, rerun_binary, viewer_argv
 from lab.record.writer import RunRecording
 
@@ -41,28 +44,6 @@ def recording(tmp_path_factory) -> Path:
         run.iteration(np.array([0.5, 0.5]), 1.0, 1.0, 0.0, np.array([0.5, 0.5]))
     run.close()
     return path
-
-
-@pytest.fixture(scope="module")
-def rerun_env(tmp_path_factory) -> dict[str, str]:
-    """No display, and Rerun's config and data (analytics off) in a temporary home."""
-    home = tmp_path_factory.mktemp("rerun-home")
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    env.update(XDG_CONFIG_HOME=str(home / "config"), XDG_DATA_HOME=str(home / "data"))
-    subprocess.run(
-        [str(rerun_binary()), "analytics", "disable"], env=env, check=True, capture_output=True
-    )
-    return env
-
-
-def free_ports(n: int) -> list[int]:
-    sockets = [socket.socket() for _ in range(n)]
-    for s in sockets:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in sockets]
-    for s in sockets:
-        s.close()
-    return ports
 
 
 def listeners(port: int) -> set[str]:
@@ -174,3 +155,35 @@ def test_several_files_and_a_sweeps_directory_open_in_one_viewer(recording, tmp_
     assert files == [recording, sweep / "a.rrd", sweep / "b.rrd"]
     argv = viewer_argv(files, grpc_port=9292, web_port=None)
     assert argv[1:4] == [str(f) for f in files]
+
+
+def test_several_runs_are_compared_side_by_side_under_their_names(recording, tmp_path):
+    """Two copies of one run and another: one recording holding each below /runs/<name>
+    (a repeated name told apart), with a view per run titled with its name."""
+    other = tmp_path / "other.rrd"
+    run = RunRecording(other, {**read_run(recording).config, "name": "other run"})
+    run.at(0)
+    run.iteration(np.array([0.2, 0.8]), -1.0, -1.0, 0.5, np.array([0.2, 0.8]))
+    run.close()
+    out = tmp_path / "comparison.rrd"
+    names = comparison([recording, recording, other], out)
+    assert names == ["replay-test", "replay-test-2", "other_run"]
+    held = {chunk.entity_path for chunk in read_chunks(out)}
+    for name in names:
+        assert {f"/runs/{name}/bandit/regret", f"/runs/{name}/config"} <= held
+    np.testing.assert_array_equal(scalar_column(out, "/runs/other_run/bandit/reward"), [-1.0])
+    np.testing.assert_array_equal(
+        scalar_column(out, "/runs/replay-test-2/bandit/reward"), read_run(recording).reward
+    )
+
+
+def scalar_column(path: Path, entity: str) -> np.ndarray:
+    """The scalar values logged at `entity` (static styling left out)."""
+    values = [
+        value
+        for chunk in read_chunks(path, [entity])
+        if not chunk.is_static
+        for row in chunk.to_record_batch().column("Scalars:scalars").to_pylist()
+        for value in row
+    ]
+    return np.array(values)

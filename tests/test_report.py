@@ -323,16 +323,25 @@ def mid_message(data: bytes, fraction: float) -> int:
         start = end
 
 
-def test_a_file_cut_mid_message_is_read_up_to_the_cut(recordings, tmp_path):
-    whole = (recordings / "continuous" / "hoo-0.rrd").read_bytes()
+def test_a_file_cut_mid_message_is_read_up_to_the_cut(tmp_path):
+    """A run killed while writing leaves many small chunks (a finished one is compacted): cut
+    one in the middle, and what precedes it reads back."""
+    path = tmp_path / "running.rrd"
+    recording = RunRecording(path, config("ucb-a1", 0))
+    rewards = np.linspace(-1.0, 1.0, 50)
+    for t, reward in enumerate(rewards):
+        recording.at(t)
+        recording.iteration(np.array([0.5, 0.5]), reward, reward, 0.0, np.array([0.5, 0.5]))
+        recording.flush()
+    whole = path.read_bytes()
+    recording.close()
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(whole[: mid_message(whole, 0.6)])
     with pytest.raises(RuntimeError, match="exceeds file size"):
         RrdReader(cut).stream().collect()
     run = read_run(cut)
-    complete = read_run(recordings / "continuous" / "hoo-0.rrd")
-    assert 0 < run.done < complete.done
-    np.testing.assert_array_equal(run.reward, complete.reward[: run.done])
+    assert 0 < run.done < len(rewards)
+    np.testing.assert_array_equal(run.reward, rewards[: run.done])
 
 
 def test_runs_that_are_not_replicates_are_not_averaged_and_differences_are_named(tmp_path):

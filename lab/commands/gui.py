@@ -2,6 +2,7 @@
 
     lab gui [--host 127.0.0.1] [--port 8080] [--skills shipped|oracle|DIR]
             [--tasks purple_circle,beige_square] [--record FILE.rrd] [--files recordings]
+            [--connect [URL] | --spawn | --serve]
 
 It composes the skills of `--tasks`, two to six of the six objects' (in the order of their
 weights; the shipped skills are purple_circle and beige_square: other tasks take `--skills
@@ -23,7 +24,9 @@ Only the browser that opened the printed URL may use the page: it carries a secr
 the server refuses connections from other origins or hosts (`lab.gui.guard`). The page reads
 and writes bandit states only inside the `--files` directory. `--record FILE` is claimed at
 start-up (refused if it exists, unless `--force`, or if it cannot be written, or if another
-process writes it) and held while the GUI runs; later runs never overwrite a file.
+process writes it) and held while the GUI runs; later runs never overwrite a file. With
+--connect, --spawn or --serve each recorded run streams live to a Rerun viewer as well
+(`lab.record.live`).
 """
 
 from __future__ import annotations
@@ -42,15 +45,16 @@ from lab.commands.settings import (
     THREADS,
     check_port,
 )
+from lab.record.live import Live, LiveSettings
 
 
 @dataclass(frozen=True)
-class GuiSettings(SkillSettings):
+class GuiSettings(LiveSettings, SkillSettings):
     """Settings of `lab gui`."""
 
     host: str = "127.0.0.1"
-    """address to serve on: loopback by default; any other address warns (plain HTTP: the page's
-    token can be read on the way)"""
+    """address to serve on (the page, and the Rerun viewer of --serve): loopback by default; any
+    other address warns (plain HTTP: the page's token can be read on the way)"""
     port: int = 8080
     """port to serve on (if it is taken, viser takes the next free one; the printed URL is right)"""
     record: str = ""
@@ -74,6 +78,12 @@ class GuiSettings(SkillSettings):
             raise ValueError(f"--record must name an .rrd file, got {self.record!r}")
         if not self.files or (Path(self.files).exists() and not Path(self.files).is_dir()):
             raise ValueError(f"--files must name a directory, got {self.files!r}")
+        self.check_live()
+        if self.streaming() and not self.record:
+            raise ValueError(
+                f"{self.streaming()[0]} streams the runs that --record writes: give --record"
+                " FILE.rrd too"
+            )
 
 
 def claim_record(held: contextlib.ExitStack, record: Path, force: bool) -> None:
@@ -97,6 +107,8 @@ def main(settings: GuiSettings) -> None:
     with contextlib.ExitStack() as held:
         if settings.record:  # refused at once, before seconds of loading
             claim_record(held, Path(settings.record), settings.force)
+        viewer = held.enter_context(Live(settings))
+        viewer.start()
         # Imported here, not above: `lab gui --help` needs neither torch nor viser (seconds).
         import skills
         from lab.gui.guard import is_loopback
@@ -126,6 +138,7 @@ def main(settings: GuiSettings) -> None:
                 cache_directory(),
                 settings.compose,
                 settings.task_names(),
+                viewer.url,
             )
             live = LiveGui(session, settings.host, settings.port)
             if not is_loopback(settings.host):

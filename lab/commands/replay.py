@@ -3,26 +3,32 @@
     lab replay recordings/NAME.rrd [MORE.rrd ...] [DIR ...] [--web] [--port 9090]
                [--grpc-port 9876]
 
-Several files, or a sweep's directory (every *.rrd below it), open in one viewer, each run a
-recording of its own, listed by its name. Where there is a display and --web is not given, the
-native viewer opens them; otherwise Rerun's web viewer serves them on 127.0.0.1: the page on
---port, fed by a gRPC server on --grpc-port, and the URL to open is printed
-(`lab.record.viewer`). Ctrl-C or SIGTERM stops the viewer, and its servers with it.
+Several files, or a sweep's directory (every *.rrd below it), open as one comparison
+(`lab.record.compare`): every run's data below /runs/<its name>, their regret, mean return and
+mean chosen weight overlaid, one colour and name a run, and their games side by side, each
+titled with its run's name (one file opens with its own layout).
+
+Where there is a display and --web is not given, the native viewer opens them; otherwise Rerun's
+web viewer serves them on 127.0.0.1: the page on --port, fed by a gRPC server on --grpc-port,
+and the URL to open is printed (`lab.record.viewer`). Ctrl-C or SIGTERM stops the viewer, and
+its servers with it.
 """
 
 from __future__ import annotations
 
-import signal
 import subprocess
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from lab.commands.report import find_recordings
 from lab.commands.settings import check_port
+from lab.record.compare import comparison
 from lab.record.viewer import (
     check_free,
     has_display,
     stop,
+    stop_on_sigterm,
     viewer_argv,
     wait_listening,
     web_url,
@@ -43,7 +49,7 @@ class ReplaySettings:
     """use the web viewer even where there is a display"""
 
     def __post_init__(self) -> None:
-        if not self.paths:
+        if not self.paths or not all(self.paths):
             raise ValueError("give the recording (.rrd) to open: lab replay FILE.rrd [MORE ...]")
         for flag, port in (("--port", self.port), ("--grpc-port", self.grpc_port)):
             check_port(flag, port)
@@ -60,20 +66,27 @@ def recordings_of(paths: tuple[str, ...]) -> list[Path]:
     ]
 
 
-def stop_on_sigterm(signum: int, frame: object) -> None:
-    """SIGTERM stops `lab replay` as Ctrl-C does: the viewer it started goes with it."""
-    raise KeyboardInterrupt
-
-
 def main(settings: ReplaySettings) -> None:
-    """Open recordings in the Rerun viewer."""
+    """Open recordings in the Rerun viewer (several: with their comparison)."""
     web = settings.web or not has_display()
     files = recordings_of(settings.paths)
-    argv = viewer_argv(files, settings.grpc_port, settings.port if web else None)
+    viewer_argv(files, settings.grpc_port, None)  # refuses what is not a recording, at once
     check_free("--grpc-port", settings.grpc_port)
     if web:
         check_free("--port", settings.port)
-    signal.signal(signal.SIGTERM, stop_on_sigterm)
+    stop_on_sigterm()
+    with tempfile.TemporaryDirectory(prefix="lab-replay-") as scratch:
+        if len(files) > 1:
+            compared = Path(scratch) / "comparison.rrd"
+            names = comparison(files, compared)
+            print(f"comparing {len(names)} runs side by side: {', '.join(names)}", flush=True)
+            files = [compared]
+        serve(files, settings, web)
+
+
+def serve(files: list[Path], settings: ReplaySettings, web: bool) -> None:
+    """Run the viewer on `files` until it exits, Ctrl-C or SIGTERM."""
+    argv = viewer_argv(files, settings.grpc_port, settings.port if web else None)
     viewer = subprocess.Popen(argv)
     try:
         if web:

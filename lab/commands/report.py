@@ -32,6 +32,10 @@ class ReportSettings:
     force: bool = False
     """overwrite a report already in --out"""
 
+    def __post_init__(self) -> None:
+        if not all(self.paths):
+            raise ValueError("a recording's path is empty: give .rrd files or directories")
+
 
 def find_recordings(paths: tuple[str, ...]) -> list[Path]:
     """The files named, and every *.rrd below the directories named, in order."""

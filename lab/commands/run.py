@@ -1,12 +1,13 @@
 """`lab run`: Algorithm 1 with one bandit, streamed to a Rerun recording, and a summary.
 
     lab run [--bandit hoo] [--param v1=0.5 rho=0.5] [--preset paper] [--skills shipped]
-            [--seed 0] [--iterations 1000] [--out FILE.rrd]
+            [--seed 0] [--iterations 1000] [--out FILE.rrd] [--connect [URL] | --spawn | --serve]
 
 The bandit's parameters are those its class declares (`bandits.defaults`), given as
 `--param NAME=VALUE`; the preset is the bandit's (paper, or paper-contextual for a contextual
 bandit) unless `--preset` names one (`lab.loop.preferences`; docs/presets.md), or `--values`
-and `--step-cost` make a custom one.
+and `--step-cost` make a custom one. The recording streams live to a viewer as it is
+written with --connect, --spawn or --serve (`lab.record.live`).
 """
 
 from __future__ import annotations
@@ -33,10 +34,11 @@ from lab.loop.specs import (
     value_text,
     vector_text,
 )
+from lab.record.live import LIVE_FIELDS, Live, LiveSettings
 
 
 @dataclass(frozen=True)
-class RunSettings(AgentSettings):
+class RunSettings(LiveSettings, AgentSettings):
     """Settings of `lab run`."""
 
     bandit: str = field(default="hoo", metadata={"choices": bandits.NAMES})
@@ -67,6 +69,7 @@ class RunSettings(AgentSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self.check_live()
         if (self.values or self.step_cost is not None) and self.preset:
             raise ValueError(
                 f"--values and --step-cost make a custom preset: drop --preset {self.preset}"
@@ -115,7 +118,18 @@ def epilog() -> str:
 
 
 def main(settings: RunSettings) -> None:
-    """Run Algorithm 1 with one bandit; write recordings/<name>.rrd and print a summary."""
+    """Run Algorithm 1 with one bandit; write recordings/<name>.rrd and print a summary; with
+    --serve, serve it until Ctrl-C."""
+    with Live(settings) as live:
+        stopped = run(settings, live)
+        if not stopped:
+            live.hold()
+    if stopped:
+        raise SystemExit(130)
+
+
+def run(settings: RunSettings, live: Live) -> bool:
+    """The run and its summary; whether Ctrl-C stopped it."""
     # Imported here, not above: `lab run --help` needs none of them (torch takes seconds).
     import numpy as np
     from tqdm import tqdm
@@ -126,6 +140,7 @@ def main(settings: RunSettings) -> None:
     spec, path = settings.spec(), settings.path
     with writing(path), skills.use_threads(settings.threads):
         check_new(path, settings.force)
+        live.start()
         source = settings.open_source()
         truth = settings.open_truth(source)
         every = settings.frames_every
@@ -138,8 +153,11 @@ def main(settings: RunSettings) -> None:
             frames=lambda t: every > 0 and t % every == 0,
             config={
                 "iterations": settings.iterations,
-                "command": command_line("run", settings, leave_out=("progress", "force")),
+                "command": command_line(
+                    "run", settings, leave_out=("progress", "force", *LIVE_FIELDS)
+                ),
             },
+            stream_to=live.url,
         )
         bar = tqdm(range(settings.iterations), disable=not settings.progress, unit="it")
         stopped = False
@@ -188,5 +206,4 @@ def main(settings: RunSettings) -> None:
             f"± {oracle['best_standard_error']:.4f}"
         )
     print(f"  recording: {path}\n  view it:   lab replay {path}")
-    if stopped:
-        raise SystemExit(130)
+    return stopped

@@ -4,7 +4,8 @@ Each field becomes an option `--field-name VALUE` (a bool: `--field-name/--no-fi
 tuple: several values), or a positional argument where the field says
 `metadata={"positional": True}`; `metadata={"choices": ...}` limits its values,
 `metadata={"range": (low, high)}` bounds a number (`check_ranges` enforces it, and the help
-shows it) and `metadata={"metavar": ...}` names the values in the help. The help of an
+shows it), `metadata={"const": value}` lets the option be given without a value, meaning that
+value, and `metadata={"metavar": ...}` names the values in the help. The help of an
 option is the docstring written under its field. `command_line` writes settings back as the
 quoted command that reproduces them.
 """
@@ -116,6 +117,8 @@ def add_settings(parser: argparse.ArgumentParser, cls: type) -> None:
                 options.setdefault("metavar", field.name.upper())
         else:
             options["type"] = kind
+        if "const" in field.metadata:
+            options.update(nargs="?", const=field.metadata["const"])
         parser.add_argument(flag(field.name), **options)
 
 

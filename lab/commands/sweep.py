@@ -2,6 +2,7 @@
 
     lab sweep [--preset paper|PRESET] [--algorithms ucb hoo ...] [--iterations N] [--seeds 0 43 ...]
               [--skills shipped|oracle|DIR] [--executor local|ray] [--address ADDR] [--out DIR]
+              [--connect [URL] | --spawn | --serve]
 
 The runs are `lab.loop.paper`'s, their groups `lab.loop.sweep`'s. OUT (default
 recordings/sweep-<preset>-<skills>) holds:
@@ -17,7 +18,9 @@ recordings/sweep-<preset>-<skills>) holds:
                              reward, cumulative regret against the oracle's best weight and
                              best-weight estimate, mean ± std across seeds (ddof 0)
 
-`lab report OUT` turns the recordings into the paper's figures.
+`lab report OUT` turns the recordings into the paper's figures. With --connect, --spawn or
+--serve every run's recording streams live to one viewer as well, at each checkpoint
+(`lab.record.live`).
 """
 
 from __future__ import annotations
@@ -40,14 +43,15 @@ from lab.commands.settings import (
 )
 from lab.loop.paper import PAPER_SEEDS, TABLE_1, bandits_for, table_1_specs
 from lab.loop.preferences import Preference
+from lab.record.live import LIVE_FIELDS, Live, LiveSettings
 
-NOT_RESULTS = ("executor", "address", "progress", "out")
+NOT_RESULTS = ("executor", "address", "progress", "out", *LIVE_FIELDS)
 """Settings that do not change a sweep's results: a resumed sweep may change them."""
 RAY_INSTALL = "pip install -c constraints.txt -e '.[ray]'"
 
 
 @dataclass(frozen=True)
-class SweepSettings(AgentSettings):
+class SweepSettings(LiveSettings, AgentSettings):
     """Settings of `lab sweep`."""
 
     preset: str = "paper"
@@ -81,6 +85,7 @@ class SweepSettings(AgentSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self.check_live()
         unknown = [name for name in self.algorithms if name not in TABLE_1]
         if unknown or not self.algorithms:
             raise ValueError(
@@ -158,8 +163,9 @@ def main(settings: SweepSettings) -> None:
         from lab.loop.ray_executor import check_address
 
         check_address(settings.address)
-    with writing(out):
+    with writing(out), Live(settings) as live:
         check_directory(settings, lab.versions())
+        live.start()
         specs = table_1_specs(
             settings.algorithms, settings.settings, settings.seeds, settings.preset
         )
@@ -173,6 +179,7 @@ def main(settings: SweepSettings) -> None:
             )
             raise SystemExit(130) from None
         write_results(settings, results)
+        live.hold()
 
 
 def write_results(settings: SweepSettings, results: list) -> None:

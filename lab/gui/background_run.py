@@ -47,11 +47,18 @@ class BackgroundRun:
         iterations: int,
         max_steps: int,
         record: Path | None,
+        stream_to: str | None = None,
     ) -> None:
         self.spec, self.iterations, self.record = spec, iterations, record
         config = {"iterations": iterations, "command": "lab gui"}
         self.runs = Runs(
-            [spec], source, truth, max_steps, record_to=lambda s: record, config=config
+            [spec],
+            source,
+            truth,
+            max_steps,
+            record_to=lambda s: record,
+            config=config,
+            stream_to=stream_to,
         )
         self.bandit = self.runs.bandits[0]
         self.lock = threading.Lock()

@@ -47,7 +47,9 @@ class BanditPanel(SessionState):
         # its own skills (the run's thread uses them), the same tasks at the same tau
         source = load_source(self.skills_spec, self.skills_tau, self.source.names)
         try:
-            run = BackgroundRun(spec, source, self.truth, int(iterations), self.max_steps, record)
+            run = BackgroundRun(
+                spec, source, self.truth, int(iterations), self.max_steps, record, self.stream_to
+            )
         except (RuntimeError, OSError) as error:  # Rerun: RuntimeError for a file it cannot make
             if record is None:
                 raise

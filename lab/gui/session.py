@@ -53,12 +53,14 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         cache: Path | None = None,
         rule: str = "eq9",
         tasks: tuple[str, ...] = SKILLS,
+        stream_to: str | None = None,
     ) -> None:
         self.truth_layouts, self.max_steps = truth_layouts, check_max_steps(max_steps)
         self.skills_tau, self.cache = skills_tau, cache
         self.rule, self.composition = rule, skills.composition(rule)
         self.record = Path(record) if record else None
         self.overwrite_record = overwrite_record
+        self.stream_to = stream_to
         self.files = Path(files)
         self.rng = np.random.default_rng(seed)
         self.changed, self.messages = set(), {}

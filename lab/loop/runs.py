@@ -11,10 +11,11 @@ each skill per step serve all of them (over the distinct frames only: runs that 
 share their layouts, and often their paths), and each run's results are identical to running
 it alone with its seed (its bandit, contexts, layouts and action sampling each draw from
 generators of that run's own). The truth (`lab.loop.truth.Truth`) gives each iteration's regret
-against the oracle's best weight. Each run writes one .rrd (`lab.record.writer`), flushed every
-iteration; `batched` runs hold what they log until `flush()` (a sweep flushes at its
-checkpoints). `state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes
-the runs exactly where they were (their recordings too).
+against the oracle's best weight. Each run writes one .rrd (`lab.record.writer`), written
+within half a second of each iteration and streamed to a viewer with `stream_to`; `batched`
+runs hold what they log until `flush()` (a sweep flushes at its checkpoints).
+`state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes the runs
+exactly where they were (their recordings too).
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ class Runs:
         config: dict[str, Any] | None = None,
         state: dict[str, Any] | None = None,
         batched: bool = False,
+        stream_to: str | None = None,
     ) -> None:
         self.specs, self.source, self.truth = specs, source, truth
         self.play, self.frames, self.batched = truth.play, frames, batched
@@ -96,7 +98,8 @@ class Runs:
         keep = int(state["t"]) if state else None
         for spec, run_config in zip(specs, self.configs, strict=True):
             path = record_to(spec)
-            self.recordings.append(RunRecording(path, run_config, keep, batched) if path else None)
+            recording = RunRecording(path, run_config, keep, batched, stream_to) if path else None
+            self.recordings.append(recording)
         if state:
             self._restore(state)
 
@@ -266,8 +269,6 @@ class Runs:
                 recording.oracle_curve(
                     GRID, self.truth.curve(preference.values(x), preference.step_cost)
                 )
-        if not self.batched:
-            recording.flush()
 
     def _log_arms(self, i: int) -> None:
         bandit = self.bandits[i]
@@ -351,6 +352,9 @@ class Runs:
         )
 
     def close(self) -> None:
+        for bandit, recording in zip(self.bandits, self.recordings, strict=True):
+            if recording and bandit.name == "hoo":  # the tree as the run left it
+                recording.hoo_tree(bandit.info(), final=True)
         self.flush()
         for recording in self.recordings:
             if recording:

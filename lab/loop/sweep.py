@@ -40,6 +40,8 @@ class GroupSettings(Protocol):
 
     def open_truth(self, source: SkillSource, say: Callable[[str], None]) -> Truth: ...
 
+    def stream_url(self) -> str | None: ...
+
 
 @dataclass(frozen=True)
 class Group:
@@ -120,6 +122,7 @@ def run_group(
             config={"iterations": settings.iterations, "sweep": group.config},
             state=state,
             batched=True,
+            stream_to=settings.stream_url(),
         )
         advanced(group.name, runs.t)
         try:

@@ -2,15 +2,22 @@
 
 - `play_greedy` plays a Q-function's greedy policy from fixed layouts in the batched env, one
   forward pass per step for all the games still going.
+- `greedy_episode` plays one layout's greedy episode and keeps its frames and actions.
 - `evaluate_skill` scores a skill on layouts it did not train on: success (its goal object
   picked up), greedy loops (episodes that reach the step limit without picking anything up),
   mean return against the optimal mean return (shortest paths), and mean |Q - Q*|
   over every free cell and action, Q* from soft value iteration at the skill's tau and gamma.
+
+A greedy episode that has picked nothing up after N_FREE (58) steps never will: the policy is
+deterministic and, until a pickup, the state is the agent's cell alone, so it has met a cell
+twice and goes round that loop for ever. Any step limit of at least 58 therefore gives the same
+successes and loops (`LOOP_STEPS`); only the returns of the loops depend on it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -21,6 +28,8 @@ from lab.oracle.exact import shortest_path_values, soft_value_iteration
 
 QFunction = Callable[[np.ndarray], np.ndarray]
 """Frames uint8 [B, 84, 84, 3] to Q-values [B, 5]."""
+LOOP_STEPS = N_FREE
+"""A greedy episode with no pickup after this many steps is a loop (see the module docstring)."""
 
 
 def play_greedy(
@@ -41,6 +50,34 @@ def play_greedy(
         collected[going] = info["collected"][going]
         going &= ~(terminated | truncated)
     return returns, steps, collected
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One greedy episode from a layout."""
+
+    frames: np.ndarray
+    """the frames acted on, uint8 [steps, 84, 84, 3] (the last action's outcome not drawn)"""
+    actions: np.ndarray
+    """the action taken on each frame [steps]"""
+    reward: float
+    """the episode's return"""
+    collected: int
+    """the index of the object picked up, or -1 (the step limit came first)"""
+
+
+def greedy_episode(q: QFunction, layout: np.ndarray, task: str, max_steps: int = 1000) -> Episode:
+    """The greedy episode of `q` from `layout` [7], as `play_greedy` plays it, with its frames."""
+    frames, actions = [], []
+
+    def watched(frame: np.ndarray) -> np.ndarray:
+        values = np.asarray(q(frame))
+        frames.append(frame[0].copy())
+        actions.append(int(values[0].argmax()))
+        return values
+
+    returns, _, collected = play_greedy(watched, np.asarray(layout)[None], task, max_steps)
+    return Episode(np.stack(frames), np.array(actions), float(returns[0]), int(collected[0]))
 
 
 def cell_states(layouts: np.ndarray) -> np.ndarray:
@@ -64,11 +101,18 @@ def q_maps(q: QFunction, layouts: np.ndarray, batch: int = 256) -> np.ndarray:
 
 
 def evaluate_skill(
-    q: QFunction, task: str, tau: float, gamma: float, layouts: np.ndarray, q_layouts: int = 100
+    q: QFunction,
+    task: str,
+    tau: float,
+    gamma: float,
+    layouts: np.ndarray,
+    q_layouts: int = 100,
+    max_steps: int = 1000,
 ) -> dict[str, float]:
-    """Scores of a skill's greedy policy and Q-values on `layouts`; see the module docstring."""
+    """Scores of a skill's greedy policy (episodes cut at `max_steps`) and Q-values on
+    `layouts`; see the module docstring."""
     rewards = task_rewards(task)
-    returns, steps, collected = play_greedy(q, layouts, task)
+    returns, steps, collected = play_greedy(q, layouts, task, max_steps)
     starts = FREE_INDEX[layouts[:, 0]]
     optimal = shortest_path_values(layouts, rewards)[np.arange(len(layouts)), starts]
     subset = layouts[:q_layouts]

@@ -16,7 +16,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from lab.record.writer import APP_ID
+from lab.record.sinks import APP_ID
 
 
 def record_map(

@@ -10,6 +10,7 @@ child process that `stop` ends.
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import time
@@ -103,3 +104,13 @@ def stop(viewer: subprocess.Popen) -> None:
         except subprocess.TimeoutExpired:
             viewer.kill()
             viewer.wait()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def stop_on_sigterm() -> None:
+    """From now on SIGTERM stops this process as Ctrl-C does, so that the viewers and servers
+    it started are stopped with it (by default SIGTERM ends Python at once, and they stay)."""
+    signal.signal(signal.SIGTERM, _interrupt)
