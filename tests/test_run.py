@@ -282,3 +282,15 @@ def test_runs_of_one_name_get_recording_ids_of_their_own(tmp_path):
         ids.append(recording_id(tmp_path / f"{k}.rrd"))
     name = SPECS[0].name
     assert ids[0] != ids[1] and all(i.startswith(f"{name}-") for i in ids)
+
+
+def test_the_recorded_value_maps_of_learned_skills_are_their_maps_read_through_tiles():
+    """A recording's value maps come from the skills' tile reading (fast), the truth's from
+    their frames: the two agree to float rounding."""
+    from lab.env.game import random_layouts
+
+    source = load_source("shipped", names=("purple_circle", "beige_square", "blue_circle"))
+    layouts = random_layouts(np.random.default_rng(7), 5)
+    shown, exact = source.maps_to_show(layouts), source.maps(layouts)
+    assert shown.shape == exact.shape == (3, 5, 58, 5)
+    np.testing.assert_allclose(shown, exact, atol=1e-5, rtol=0)

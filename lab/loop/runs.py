@@ -241,7 +241,7 @@ class Runs:
 
     def _log_value_maps(self, recorded: list[int], weights: np.ndarray) -> None:
         layouts, copies = np.unique(self.env.state[recorded], axis=0, return_inverse=True)
-        maps = self.source.maps(layouts)[:, copies.ravel()]  # [n_skills, L, 58, 5]
+        maps = self.source.maps_to_show(layouts)[:, copies.ravel()]  # [n_skills, L, 58, 5]
         composed = self.compose(maps, weights[:, recorded], self.source.tau)
         for j, i in enumerate(recorded):
             named = {name: maps[k, j].max(axis=-1) for k, name in enumerate(self.source.names)}

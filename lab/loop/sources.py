@@ -15,10 +15,11 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+import torch
 
 import skills
-from lab.env.game import FREE_INDEX, N_FREE, check_tasks, task_rewards
-from lab.oracle.evaluate import q_maps
+from lab.env.game import BOARD_TILES, FREE_INDEX, N_FREE, check_tasks, task_rewards, tile_maps
+from lab.oracle.evaluate import cell_states, q_maps
 from lab.oracle.exact import soft_value_iteration
 from skills.compose import check_tau
 
@@ -41,6 +42,11 @@ class SkillSource(Protocol):
 
     def maps(self, layouts: np.ndarray) -> np.ndarray:
         """Q-values [n_skills, L, 58, 5] of every free cell of each layout."""
+        ...
+
+    def maps_to_show(self, layouts: np.ndarray) -> np.ndarray:
+        """`maps` for a picture (a recording's value maps): the same to float rounding, and
+        maybe faster; never for the truth."""
         ...
 
     def forget(self) -> None:
@@ -83,6 +89,15 @@ class DQNSkills:
         maps = both.reshape(len(layouts), N_FREE, len(self.skills), -1)
         return np.ascontiguousarray(np.moveaxis(maps, 2, 0))
 
+    def maps_to_show(self, layouts: np.ndarray) -> np.ndarray:
+        """`maps` read through the game's tiles (`CellQNetwork.from_tiles`, as training reads
+        its batches): equal to 1e-5, a few times faster than drawing 58 frames a layout."""
+        cells = torch.from_numpy(tile_maps(cell_states(layouts)))
+        tiles = torch.from_numpy(BOARD_TILES)
+        with torch.inference_mode():
+            q = [skill.network.from_tiles(cells, tiles).numpy() for skill in self.skills]
+        return np.stack(q).reshape(len(self.skills), len(layouts), N_FREE, -1)
+
     def forget(self) -> None:
         """Nothing is kept: a network reads each frame afresh."""
 
@@ -124,6 +139,8 @@ class OracleSkills:
 
     def maps(self, layouts: np.ndarray) -> np.ndarray:
         return self._layout_q(layouts)
+
+    maps_to_show = maps
 
     def forget(self) -> None:
         self._cache.clear()

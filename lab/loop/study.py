@@ -201,6 +201,8 @@ class TabledSkills:
             raise ValueError("these skills' maps are tabled for the truth's layouts only")
         return self._maps
 
+    maps_to_show = maps
+
     def forget(self) -> None:
         """Nothing to forget: the maps are those of the truth's fixed layouts."""
 
