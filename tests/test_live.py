@@ -93,7 +93,8 @@ def test_serve_shows_the_run_on_loopback_until_stopped(lab, tmp_path, stop):
         assert url.startswith(f"http://127.0.0.1:{page}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A")
         lines = iter(run.stdout.readline, "")
         assert any(
-            line.startswith("the run is over; the web viewer serves it at") for line in lines
+            line.startswith("finished; the web viewer goes on serving at http://127.0.0.1:")
+            for line in lines
         )
         import urllib.request
 

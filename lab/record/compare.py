@@ -16,6 +16,7 @@ from pathlib import Path
 import rerun as rr
 import rerun.blueprint as rrb
 
+from lab.record.blueprint import series
 from lab.record.reader import read_chunks
 from lab.record.sinks import APP_ID, new_recording_id
 
@@ -57,7 +58,7 @@ def distinct(names: list[str]) -> list[str]:
 
 def comparison_blueprint(names: list[str], first_skills: list[str]) -> rrb.Blueprint:
     def overlaid(entity: str, title: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(contents=[f"/runs/{n}/{entity}" for n in names], name=title)
+        return series(contents=[f"/runs/{n}/{entity}" for n in names], name=title)
 
     weights = [
         f"/runs/{n}/bandit/mean_weight/{s}" for n, s in zip(names, first_skills, strict=True) if s
@@ -65,7 +66,7 @@ def comparison_blueprint(names: list[str], first_skills: list[str]) -> rrb.Bluep
     plots = [
         overlaid("bandit/regret", "cumulative regret, every run"),
         overlaid("bandit/mean_reward", "mean return, every run"),
-        rrb.TimeSeriesView(contents=weights, name="mean chosen w of each run's first skill"),
+        series(contents=weights, name="mean chosen w of each run's first skill"),
     ]
     games = [rrb.Spatial2DView(origin=f"/runs/{n}/env", name=n) for n in names[:MAX_GAMES]]
     return rrb.Blueprint(

@@ -176,7 +176,7 @@ class Live:
         """After the run: with --serve, serve its recordings until Ctrl-C (or SIGTERM)."""
         if self.viewer is None:
             return
-        print(f"the run is over; the web viewer serves it at {self.page} until Ctrl-C", flush=True)
+        print(f"finished; the web viewer goes on serving at {self.page} until Ctrl-C", flush=True)
         try:
             self.viewer.wait()
         except KeyboardInterrupt:

@@ -42,6 +42,7 @@ import rerun.blueprint as rrb
 
 from lab.env.game import ACTION_NAMES, OBJECTS, parse_task
 from lab.oracle.evaluate import Episode
+from lab.record.blueprint import series
 from lab.record.palette import skill_colours
 from lab.record.sinks import APP_ID, batcher, compact, flush, new_recording_id
 from lab.record.writer import GREY
@@ -68,16 +69,16 @@ def blueprint() -> rrb.Blueprint:
     """The default layout: the greedy episodes and the configuration left, the curves right."""
     returns = ["/train/episode_return", "/train/greedy_return", "/train/optimal_return"]
     curves = rrb.Grid(
-        rrb.TimeSeriesView(contents=returns, name="return: training, greedy and optimal"),
-        rrb.TimeSeriesView(
+        series(contents=returns, name="return: training, greedy and optimal"),
+        series(
             origin="/train/greedy_success",
             name="greedy success on held-out layouts",
             axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
         ),
-        rrb.TimeSeriesView(origin="/train/loss", name="TD loss"),
-        rrb.TimeSeriesView(origin="/train/q_error", name="mean |Q - Q*| on held-out layouts"),
-        rrb.TimeSeriesView(origin="/train/epsilon", name="exploration rate epsilon"),
-        rrb.TimeSeriesView(origin="/train/steps_per_second", name="env steps per second"),
+        series(origin="/train/loss", name="TD loss"),
+        series(origin="/train/q_error", name="mean |Q - Q*| on held-out layouts"),
+        series(origin="/train/epsilon", name="exploration rate epsilon"),
+        series(origin="/train/steps_per_second", name="env steps per second"),
         grid_columns=2,
     )
     episode = rrb.Vertical(
