@@ -17,6 +17,7 @@ listening is refused at start-up.
 
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import sys
@@ -161,7 +162,8 @@ class Live:
         ports = ["--port", str(s.grpc_port), "--web-viewer-port", str(s.serve_port)]
         argv = [str(rerun_binary()), "--serve-web", "--bind", s.host, *ports]
         stop_on_sigterm()
-        self.viewer = subprocess.Popen(argv, stdout=subprocess.DEVNULL)
+        quiet = {**os.environ, "RUST_LOG": os.environ.get("RUST_LOG", "warn")}  # no INFO lines
+        self.viewer = subprocess.Popen(argv, stdout=subprocess.DEVNULL, env=quiet)
         try:
             wait_listening(self.viewer, [s.serve_port, s.grpc_port])
         except BaseException:
