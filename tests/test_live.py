@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rerun.chunk import RrdReader
 from servers import free_ports, receiver
 
-from lab.record.reader import read_chunks, read_run
+from lab.record.reader import read_chunks, read_run, recording_id
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ["run", "--skills", "oracle", "--truth-layouts", "20", "--max-steps", "50", "--no-progress"]
@@ -164,3 +165,28 @@ def test_lab_gui_streams_only_what_it_records(lab):
     assert (
         err == "error: --serve streams the runs that --record writes: give --record FILE.rrd too\n"
     )
+
+
+def test_a_sweep_streams_every_run_to_one_viewer(rerun_env, lab, tmp_path):
+    """`lab sweep --connect`: each run's recording arrives at the one gRPC server, as written."""
+    (port,), received, out = free_ports(1), tmp_path / "received.rrd", tmp_path / "sweep"
+    server = receiver(rerun_env, port, received)
+    try:
+        url = f"rerun+http://127.0.0.1:{port}/proxy"
+        args = ["sweep", "--algorithms", "hoo", "ucb", "--settings", "1", "--seeds", "0",
+                "--iterations", "8", "--checkpoint-every", "4", "--skills", "oracle",
+                "--truth-layouts", "20", "--max-steps", "50", "--out", str(out),
+                "--connect", url, "--no-progress"]  # fmt: skip
+        err = lab(args).communicate(timeout=300)[1]
+        assert "error" not in err, err
+    finally:
+        server.send_signal(signal.SIGINT)
+        server.wait(timeout=30)
+    files = sorted((out / "runs").glob("*.rrd"))
+    assert len(files) == 2
+    stores = {store.recording_id: store for store in RrdReader(received).recordings()}
+    assert sorted(stores) == sorted(recording_id(path) for path in files)
+    for path in files:  # each run's recording arrived whole, as a recording of its own
+        store = stores[recording_id(path)]
+        streamed = {chunk.entity_path for chunk in RrdReader(received).stream(store=store)}
+        assert entities(path) == streamed, path.name
