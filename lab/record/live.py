@@ -65,9 +65,16 @@ class LiveSettings:
         """The gRPC URL the recordings stream to (None: to their files only)."""
         if self.connect:
             return self.connect
-        if self.spawn or self.serve:
+        if self.spawn:
             return f"rerun+http://{HOST}:{self.grpc_port}/proxy"
+        if self.serve:
+            return f"rerun+http://{self.reach()}:{self.grpc_port}/proxy"
         return None
+
+    def reach(self) -> str:
+        """Where --serve's servers are reached from this machine: --host, or loopback where
+        --host is every interface."""
+        return HOST if self.host in ("0.0.0.0", "::") else self.host
 
     def streaming(self) -> list[str]:
         """The flags given of --connect, --spawn and --serve."""
@@ -151,8 +158,8 @@ class Live:
 
     def _serve(self) -> None:
         s = self.settings
-        check_free("--grpc-port", s.grpc_port)
-        check_free("--serve-port", s.serve_port)
+        check_free("--grpc-port", s.grpc_port, s.reach())
+        check_free("--serve-port", s.serve_port, s.reach())
         if s.host != HOST:
             print(
                 f"warning: --host {s.host}: the Rerun web viewer and its gRPC server listen"
@@ -165,13 +172,12 @@ class Live:
         quiet = {**os.environ, "RUST_LOG": os.environ.get("RUST_LOG", "warn")}  # no INFO lines
         self.viewer = subprocess.Popen(argv, stdout=subprocess.DEVNULL, env=quiet)
         try:
-            wait_listening(self.viewer, [s.serve_port, s.grpc_port])
+            wait_listening(self.viewer, [s.serve_port, s.grpc_port], s.reach())
         except BaseException:
             stop(self.viewer)
             raise
-        shown = HOST if s.host in ("0.0.0.0", "::") else s.host
-        source = quote(f"rerun+http://{shown}:{s.grpc_port}/proxy", safe="")
-        self.page = f"http://{shown}:{s.serve_port}/?url={source}"
+        source = quote(f"rerun+http://{s.reach()}:{s.grpc_port}/proxy", safe="")
+        self.page = f"http://{s.reach()}:{s.serve_port}/?url={source}"
         print(f"Rerun web viewer (pid {self.viewer.pid}): {self.page}", flush=True)
 
     def hold(self) -> None:

@@ -62,19 +62,19 @@ def web_url(web_port: int, grpc_port: int) -> str:
     return f"http://{HOST}:{web_port}/?url={source}"
 
 
-def check_free(flag: str, port: int) -> None:
+def check_free(flag: str, port: int, host: str = HOST) -> None:
     """ValueError unless `port` can be listened on at 127.0.0.1."""
     with socket.socket() as probe:
         probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            probe.bind((HOST, port))
+            probe.bind((host, port))
         except OSError as error:
             raise ValueError(
-                f"{flag} {port}: {HOST}:{port} is taken ({error.strerror}); choose another port"
+                f"{flag} {port}: {host}:{port} is taken ({error.strerror}); choose another port"
             ) from None
 
 
-def wait_listening(viewer: subprocess.Popen, ports: list[int]) -> None:
+def wait_listening(viewer: subprocess.Popen, ports: list[int], host: str = HOST) -> None:
     """Wait until the viewer accepts connections on every port (RuntimeError if it cannot)."""
     deadline = time.monotonic() + START_TIMEOUT_S
     for port in ports:
@@ -82,10 +82,10 @@ def wait_listening(viewer: subprocess.Popen, ports: list[int]) -> None:
             if viewer.poll() is not None:
                 raise RuntimeError(
                     f"the Rerun viewer exited with code {viewer.returncode} before serving on"
-                    f" {HOST}:{port} (its output is above)"
+                    f" {host}:{port} (its output is above)"
                 )
             try:
-                socket.create_connection((HOST, port), timeout=1.0).close()
+                socket.create_connection((host, port), timeout=1.0).close()
                 break
             except OSError:
                 if time.monotonic() > deadline:
