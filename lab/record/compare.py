@@ -9,7 +9,6 @@ run), and the game of the first MAX_GAMES runs side by side, each titled with it
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from lab.record.blueprint import series
-from lab.record.reader import read_chunks
+from lab.record.reader import read_chunks, read_config
 from lab.record.sinks import APP_ID, new_recording_id
 
 MAX_GAMES = 6
@@ -31,18 +30,13 @@ COLOURS = [
 
 def run_name(path: Path) -> tuple[str, str]:
     """A recording's run name (its /config's, else the file's) and its first skill ("" if it
-    has none)."""
-    chunks = read_chunks(path, ["/config"])
-    for chunk in chunks:
-        batch = chunk.to_record_batch()
-        if "TextDocument:text" in batch.schema.names:
-            try:
-                config = json.loads(batch.column("TextDocument:text")[-1].as_py()[0])
-            except (json.JSONDecodeError, TypeError, IndexError):
-                break
-            skills = config.get("skills") or [""]
-            return str(config.get("name") or path.stem), str(skills[0])
-    return path.stem, ""
+    has no lab run's /config)."""
+    batches = [chunk.to_record_batch() for chunk in read_chunks(path, ["/config"])]
+    try:
+        config = read_config(path, batches)
+    except ValueError:
+        return path.stem, ""
+    return str(config["name"]), str(config["skills"][0])
 
 
 def distinct(names: list[str]) -> list[str]:
