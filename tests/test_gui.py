@@ -281,13 +281,55 @@ def test_a_bad_entry_is_refused_with_a_message(live, page):
     shows(page, "Refused: x[0:5] takes 1 to 5 numbers in [0, 5]")
     slide(page, W, "End")
     shows(page, "w = 1.00 on the simplex")
-    box = page.locator("input.mantine-NumberInput-input").first  # beside the slider of w
-    box.fill("1.5")
-    box.press("Enter")
-    shows(page, "Refused: w, the weight of purple_circle (beige_square gets 1 - w), must be in")
-    shows(page, "got 1.5; it stays 1.00")
+    control(page, "w typed").fill("1.5")
+    shows(page, "Refused: w, the weight of purple_circle (beige_square gets 1 - w), takes a")
+    shows(page, "in [0, 1], got '1.5'; it stays 1")
+    expect(control(page, "w typed")).to_have_value("1.5")  # what was typed stays, refused
     expect(control(page, W)).to_have_attribute("aria-valuenow", "1")
     np.testing.assert_array_equal(live.session.weights, [1.0, 0.0])
+
+
+def test_typed_numbers_are_used_as_typed_or_refused_and_stay_in_their_field(live, page):
+    """Each case of the issue: a number box once turned 1e3 into 13, -1 into 0, 0 iterations
+    into 1 (and started a run), abc into a blank that kept the old value."""
+    session = live.session
+    control(page, "tau").fill("1e3")
+    shows(page, "tau = 1000 in use")
+    assert session.tau == 1000.0
+    control(page, "tau").fill("abc")
+    shows(page, "Refused: tau takes a finite number > 0, got 'abc'; it stays 1000")
+    expect(control(page, "tau")).to_have_value("abc")
+    assert session.tau == 1000.0
+    control(page, "step cost").fill("-1")
+    shows(page, "Refused: the step cost takes a finite number >= 0, got '-1'; it stays 0.1")
+    expect(control(page, "step cost")).to_have_value("-1")
+    control(page, "v(purple_circle)").fill("2")  # another field's news: the refusal stays
+    shows(page, "v(purple_circle) = 2 in use")
+    shows(page, "Refused: the step cost takes a finite number >= 0, got '-1'")
+    assert session.step_cost == 0.1 and session.values[0] == 2.0
+    choose(page, "preset", "paper")  # sets the fields to the values in use: refusals go
+    expect(control(page, "step cost")).to_have_value("0.1")
+    expect(page.get_by_text("Refused: the step cost")).to_have_count(0)
+    control(page, "hidden seed").fill("-1")
+    shows(page, "Refused: the hidden seed takes a whole number in [0, 4294967295], got '-1'")
+    assert session.pref_seed == 0
+    page.get_by_role("tab", name="Bandit mode").click()
+    control(page, "iterations").fill("0")
+    click(page, "Start")
+    shows(page, "Refused: iterations takes a whole number in [1, 100000000], got '0'; no run")
+    control(page, "iterations").fill("5")
+    control(page, "seed").fill("-1")
+    click(page, "Start")
+    shows(page, "Refused: the run's seed takes a whole number in [0, 4294967295], got '-1'")
+    assert session.run is None
+    control(page, "seed").fill("1e1")
+    click(page, "Start")
+    shows(page, "seed 10: t = 5 / 5")
+    assert session.run.spec.seed == 10 and session.run.iterations == 5
+    boxes = page.locator(".mantine-Slider-root + .mantine-NumberInput-root")  # of sliders
+    assert boxes.count() == 3  # w's, speed's, the 3-D board's
+    for k in range(3):
+        expect(boxes.nth(k)).to_be_hidden()
 
 
 def test_ctrl_c_stops_a_real_lab_gui(browser, request):

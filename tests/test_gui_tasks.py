@@ -53,18 +53,6 @@ def weight_sliders(page: Page, names: tuple[str, ...]) -> list:
     return [control(page, labels.nth(i).inner_text()) for i in range(labels.count())]
 
 
-def typed(page: Page, label: str, text: str) -> None:
-    """Type `text` into the number box beside the slider `label` names, and press Enter."""
-    target = page.locator("label").filter(has_text=re.compile(f"^{re.escape(label)}$")).first
-    box = (
-        page.locator(f'[id="{target.get_attribute("for")}"]')
-        .locator("xpath=..")
-        .locator("input.mantine-NumberInput-input")
-    )
-    box.fill(text)
-    box.press("Enter")
-
-
 def said(page: Page, text: str) -> None:
     """`text` is shown in a paragraph or a list's item."""
     expect(page.locator("p, li").filter(has_text=text).first).to_be_visible(timeout=TIMEOUT_MS)
@@ -162,14 +150,11 @@ def test_three_skills_a_slider_each_their_weights_mu_and_the_best(
     assert f"mu = {truth.mean_return(w, paper.values(), paper.step_cost):.4f}" in after
     assert after.split("mu = ")[1] != before.split("mu = ")[1]
     shows(page, "(w = (0.50, 0.50, 0.00))")  # the watched agent plays them
-    # a value outside [0, 1] is refused, visibly, and the weights stay
-    typed(page, "beige_square", "1.5")
-    shows(page, "Refused: the weight of beige_square must be in [0, 1], got 1.5")
-    shows(page, "w = (0.50, 0.50, 0.00) on the simplex")
-    page.locator("body").click(position={"x": 700, "y": 500})  # leaves the box
-    page.wait_for_timeout(500)
-    shows(page, "Refused: the weight of beige_square must be in [0, 1], got 1.5")
-    shows(page, "w = (0.50, 0.50, 0.00) on the simplex")
+    # no slider has a number box of its own (it would turn 1.5 into 1 and send both)
+    boxes = page.locator(".mantine-Slider-root + .mantine-NumberInput-root")
+    expect(boxes).to_have_count(5)  # three weights', speed's, the 3-D board's
+    for k in range(5):
+        expect(boxes.nth(k)).to_be_hidden()
 
 
 def test_a_bandit_run_over_three_skills_starts_advances_and_a_refusal_is_shown(
@@ -231,11 +216,16 @@ def test_two_skills_take_one_slider_the_first_skills_w(browser, tmp_path, screen
         mu = live.session.mu[-1]  # w = 1 is the grid's last
         shows(page, f"your w = 1.00: mu = {mu:.4f} ± ")
         expect(page.locator(".uplot").filter(has_text="mu(w)")).to_have_count(1)
-        typed(page, TWO_LABEL, "-0.2")
-        shows(page, "Refused: w, the weight of purple_circle (beige_square gets 1 - w), must be in")
-        shows(page, "it stays 1.00")
-        np.testing.assert_array_equal(live.session.weights, [1.0, 0.0])
-        expect(thumb).to_have_attribute("aria-valuenow", "1")
+        control(page, "w typed").fill("-0.2")
+        shows(page, "Refused: w, the weight of purple_circle (beige_square gets 1 - w), takes")
+        shows(page, "got '-0.2'; it stays 1")
+        control(page, "w typed").fill("0.25")
+        expect(thumb).to_have_attribute("aria-valuenow", "0.25")  # the slider follows
+        np.testing.assert_array_equal(live.session.weights, [0.25, 0.75])
+        control(page, "w typed").fill("-0.2")
+        shows(page, "got '-0.2'; it stays 0.25")
+        np.testing.assert_array_equal(live.session.weights, [0.25, 0.75])
+        expect(thumb).to_have_attribute("aria-valuenow", "0.25")
     finally:
         screenshot.take()
         live.close()

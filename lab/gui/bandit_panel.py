@@ -11,27 +11,33 @@ import numpy as np
 
 import bandits
 from lab.gui.background_run import BackgroundRun
+from lab.gui.fields import MAX_ITERATIONS, MAX_SEED, NumberRule
 from lab.gui.state import SessionState
 from lab.loop.preferences import Preference, preset_for
 from lab.loop.runs import derived
 from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec, parse_params
 
+RUN_SEED = NumberRule("the run's seed", 0, MAX_SEED, whole=True)
+ITERATIONS = NumberRule("iterations", 1, MAX_ITERATIONS, whole=True)
+
 
 class BanditPanel(SessionState):
     """One bandit run at a time, on the session's skills and truth, recorded if `record` says."""
 
-    def start_run(self, bandit: str, params: str, seed: int, iterations: int) -> None:
-        """Start Algorithm 1 with `bandit` on its preset (`lab.loop.preferences.preset_for`)."""
+    def start_run(self, bandit: str, params: str, seed: str | int, iterations: str | int) -> None:
+        """Start Algorithm 1 with `bandit` on its preset (`lab.loop.preferences.preset_for`),
+        `seed` and `iterations` as typed: nothing starts unless every value is accepted as it
+        is."""
         if self.run and self.run.going:
             raise ValueError("a bandit run is going: stop it first")
         if self._loading:
             raise ValueError("skills are loading: start the run when they are ready")
         if bandit not in bandits.NAMES:
             raise ValueError(f"unknown bandit {bandit!r}; one of {', '.join(bandits.NAMES)}")
-        if int(seed) != seed or seed < 0 or int(iterations) != iterations or iterations < 1:
-            raise ValueError(f"seed must be >= 0 and iterations >= 1, got {seed} and {iterations}")
-        spec = RunSpec(bandit, parse_params(bandit, params), int(seed), preset_for(bandit))
+        seed = int(RUN_SEED.read(seed, "no run is started"))
+        iterations = int(ITERATIONS.read(iterations, "no run is started"))
+        spec = RunSpec(bandit, parse_params(bandit, params), seed, preset_for(bandit))
         n_skills = len(self.source.names)
         given = {**derived(spec, Preference(spec.preset, spec.seed), n_skills), **spec.params}
         try:  # as the run will make it: bad values, or too many skills for it, refused now
@@ -48,7 +54,7 @@ class BanditPanel(SessionState):
         source = load_source(self.skills_spec, self.skills_tau, self.source.names)
         try:
             run = BackgroundRun(
-                spec, source, self.truth, int(iterations), self.max_steps, record, self.stream_to
+                spec, source, self.truth, iterations, self.max_steps, record, self.stream_to
             )
         except (RuntimeError, OSError) as error:  # Rerun: RuntimeError for a file it cannot make
             if record is None:
@@ -58,7 +64,9 @@ class BanditPanel(SessionState):
         if bandit in bandits.CONTEXTUAL:
             self.context_bandit, self.pref_seed = "run", spec.seed
             self.changed.add("context_controls")
-            self._context_changed()
+        elif self.context_bandit == "run":  # the context panel's bandit was the last run's
+            self.context_bandit = "loaded" if self.loaded else ""
+        self._context_changed()
         self.changed.add("bandit")
 
     def next_record(self) -> Path | None:

@@ -80,8 +80,8 @@ class BanditView:
                 self.params_input, "value", default_params(self.algorithm_dropdown.value)
             )
         )
-        self.run_seed_input = gui.add_number("seed", 0, min=0, step=1)
-        self.iterations_input = gui.add_number("iterations", 1000, min=1, step=1)
+        self.run_seed_input = gui.add_text("seed", "0", hint="a whole number >= 0")
+        self.iterations_input = gui.add_text("iterations", "1000", hint="a whole number >= 1")
         start = {
             "bandit": lambda: self.algorithm_dropdown.value,
             "params": lambda: self.params_input.value,

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 import bandits
+from lab.gui.fields import MAX_SEED, NumberRule, read_whole
 from lab.gui.state import SessionState
 from lab.loop.preferences import CONTEXT_DIM, CONTEXT_HIGH, Preference
 from lab.loop.truth import BestWeights
@@ -26,6 +27,7 @@ CONTEXT_PRESETS = {
     "low: all 0": 0.0,
     "high: all 5": CONTEXT_HIGH,
 }
+SEED = NumberRule("the hidden seed", 0, MAX_SEED, whole=True)
 LEADING = 5
 """How many leading coordinates of the context the page edits."""
 
@@ -90,11 +92,11 @@ def checkpointed_bandit(checkpoint: dict[str, Any], file: str, name: str) -> dic
 class ContextPanel(SessionState):
     """The context x, paper-contextual's hidden seed, and which bandit answers for x."""
 
-    def set_pref_seed(self, seed: int) -> None:
-        if int(seed) != seed or seed < 0:
-            raise ValueError(f"the hidden function's seed must be a whole number >= 0, got {seed}")
-        self.pref_seed = int(seed)
+    def set_pref_seed(self, typed: str | int) -> str:
+        """The seed of paper-contextual's hidden function, typed."""
+        self.pref_seed = read_whole(typed, SEED, self.pref_seed)
         self._context_changed()
+        return f"hidden seed = {self.pref_seed} in use"
 
     def draw_context(self) -> None:
         self.context = Preference("paper-contextual", self.pref_seed).context(self.rng)
@@ -188,7 +190,7 @@ class ContextPanel(SessionState):
                 "or load a saved state"
             )
         self.raw_weights = self.bandit_weight.copy()
-        self.changed.add("sliders")
+        self.changed |= {"sliders", "w_field"}
         self._decide()
 
     def _context_changed(self) -> None:

@@ -34,11 +34,13 @@ from lab.env.game import OBJECTS
 from lab.gui import pictures
 from lab.gui.bandit_view import BanditView
 from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
+from lab.gui.fields import number_text
 from lab.gui.guard import Guard, guarded_viser_server
 from lab.gui.mailbox import Mailbox
 from lab.gui.pictures import Board, maps_caption, maps_picture
 from lab.gui.preferences_panel import PREFERENCE_PRESETS
 from lab.gui.session import Session
+from lab.gui.state import ALL_PARTS
 from lab.gui.texts import context_text, oracle_text, skills_text, status_text, weights_text
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
 from lab.loop.truth import GRID
@@ -47,15 +49,15 @@ PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
 PICK_PRESET = "(pick a preset)"
 # The panels' images (viser gives them an inline max-width) fill their panel's width, scaled
 # nearest-neighbour: the frame and the maps are sent at their own size, and show crisp and large.
+# A slider's own number box is hidden: it turns what is typed into another number (7 into the
+# slider's maximum, 1e3 into 13) and sends both; the page's typed numbers are its text fields.
 CSS = (
     '<style>img[style*="max-width"] { width: 100%; image-rendering: pixelated; }'
-    " td, th { padding: 0.05em 0.4em; white-space: nowrap; } </style>"  # tables: a row a line
+    " td, th { padding: 0.05em 0.4em; white-space: nowrap; }"  # tables: a row a line
+    " .mantine-Slider-root + .mantine-NumberInput-root { display: none; } </style>"
 )
 WIDE_FROM = 5
 """Skills from which the panels are made wider (their weight vectors fill a table's row)."""
-SHOWN_FIRST = {"skills", "weights", "curve", "context", "layout", "frame", "maps", "status"}
-SHOWN_FIRST |= {"messages", "sliders", "prefs", "context_controls"}
-"""What a new page shows at once: all of it."""
 
 if importlib.util.find_spec("cv2") is None:
     # viser tries `import cv2` before each image it encodes (falling back to imageio); an import
@@ -102,7 +104,7 @@ class Page:
         panel.set_width(420 if len(self.names) >= WIDE_FROM else 340)
         self.board = Board(self.server)
         self._board_at, self._board_floor, self._board_due = 0.0, False, False
-        session.changed |= SHOWN_FIRST
+        session.changed |= ALL_PARTS  # a new page shows all of it
         self.show(session)
 
     # -- building ----------------------------------------------------------------------------
@@ -153,6 +155,12 @@ class Page:
                 )
                 self._edit(slider, "w")
                 self.weight_sliders.append(slider)
+                self.w_input = gui.add_text(
+                    "w typed",
+                    number_text(session.weights[0]),
+                    hint=f"type {first}'s weight w, a number in [0, 1]",
+                )
+                self._edit(self.w_input, "w_typed")
             for i, name in enumerate(self.names if len(self.names) > 2 else ()):
                 slider = gui.add_slider(
                     name,
@@ -164,7 +172,9 @@ class Page:
                 )
                 self._edit(slider, f"weight/{i}")
                 self.weight_sliders.append(slider)
-            self.tau_input = gui.add_number("tau", session.tau, min=0.0, step=0.005)
+            self.tau_input = gui.add_text(
+                "tau", number_text(session.tau), hint="the composition's temperature, > 0"
+            )
             self._edit(self.tau_input, "tau")
             self.weights_md = gui.add_markdown("")
             self._message("weights")
@@ -178,11 +188,11 @@ class Page:
             self._edit(self.preset_dropdown, "preset")
             self.value_inputs = []
             for k, name in enumerate(OBJECTS):
-                number = gui.add_number(f"v({name})", float(session.values[k]), step=0.1)
+                number = gui.add_text(f"v({name})", number_text(session.values[k]))
                 self._edit(number, f"value/{k}")
                 self.value_inputs.append(number)
-            self.step_cost_input = gui.add_number(
-                "step cost", session.step_cost, min=0.0, step=0.01
+            self.step_cost_input = gui.add_text(
+                "step cost", number_text(session.step_cost), hint="paid each step, >= 0"
             )
             self._edit(self.step_cost_input, "step_cost")
             self.curve_plot = None  # mu(w) is a curve for two skills only
@@ -203,7 +213,9 @@ class Page:
     def _context_controls(self, session: Session) -> None:
         gui = self.server.gui
         with gui.add_folder("Context"):
-            self.pref_seed_input = gui.add_number("hidden seed", session.pref_seed, min=0, step=1)
+            self.pref_seed_input = gui.add_text(
+                "hidden seed", str(session.pref_seed), hint="a whole number >= 0"
+            )
             self._edit(self.pref_seed_input, "pref_seed")
             self.context_preset_dropdown = gui.add_dropdown(
                 "context preset", (PICK_PRESET, *CONTEXT_PRESETS), initial_value=PICK_PRESET
@@ -295,8 +307,11 @@ class Page:
             self._show_controls(session, changed)
             if "messages" in changed:
                 for section, markdown in self._message_mds.items():
-                    said = session.messages.get(section, "")
-                    markdown.content = f"**{said}**" if said.startswith("Refused") else said
+                    said = session.section_message(section).split("\n\n")
+                    markdown.content = "\n\n".join(
+                        f"**{line}**" if line.startswith(("Refused", "Failed")) else line
+                        for line in said
+                    )
             run, shown = session.run, self.bandit.shown
             if run and (shown != (run.view, run.state) or "bandit" in changed):
                 state_changed = shown is None or shown[1] != run.state
@@ -326,15 +341,18 @@ class Page:
             else:
                 for slider, raw in zip(self.weight_sliders, session.raw_weights, strict=True):
                     slider.value = float(raw)
-            self.tau_input.value = session.tau
+        if "w_field" in changed and len(self.names) == 2:
+            self.w_input.value = number_text(round(float(session.weights[0]), 6))
+        if "tau_field" in changed:
+            self.tau_input.value = number_text(session.tau)
         if changed & {"prefs", "preset"}:
             self.preset_dropdown.value = session.preset
         if "prefs" in changed:
             for number, value in zip(self.value_inputs, session.values, strict=True):
-                number.value = float(value)
-            self.step_cost_input.value = session.step_cost
+                number.value = number_text(value)
+            self.step_cost_input.value = number_text(session.step_cost)
         if "context_controls" in changed:
-            self.pref_seed_input.value = session.pref_seed
+            self.pref_seed_input.value = str(session.pref_seed)
             self.context_preset_dropdown.value = PICK_PRESET
             self.leading_input.value = ", ".join(f"{v:.2f}" for v in session.context[:LEADING])
         if "layout" in changed:

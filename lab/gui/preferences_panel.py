@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from lab.env.game import OBJECTS
+from lab.gui.fields import NumberRule, number_text, read_number
 from lab.gui.state import SessionState
 from lab.loop.preferences import Preference
 
@@ -23,6 +24,7 @@ PREFERENCE_PRESETS = (
 x), and custom: values or step cost edited by hand."""
 
 
+STEP_COST = NumberRule("the step cost", 0.0)
 KEPT_OUTCOMES = 16
 """Weight vectors off the grid whose per-layout outcomes `oracle_at` keeps (each [layouts, 7])."""
 
@@ -43,22 +45,23 @@ class PreferencesPanel(SessionState):
         self.changed.add("prefs")
         self._curve()
 
-    def set_value(self, k: int, value: float) -> None:
-        if not np.isfinite(value):
-            raise ValueError(f"the value of {OBJECTS[k]} must be a finite number, got {value}")
+    def set_value(self, k: int, typed: str | float) -> str:
+        """v(o) of object k, typed (the preset becomes custom)."""
+        value = read_number(typed, NumberRule(f"v({OBJECTS[k]})"), self.values[k])
         self.values = self.values.copy()
         self.values[k] = value
         self.preset = "custom"
         self.changed.add("preset")
         self._curve()
+        return f"v({OBJECTS[k]}) = {number_text(value)} in use"
 
-    def set_step_cost(self, cost: float) -> None:
-        if not (np.isfinite(cost) and cost >= 0):
-            raise ValueError(f"the step cost must be a finite number >= 0, got {cost}")
-        self.step_cost = float(cost)
+    def set_step_cost(self, typed: str | float) -> str:
+        """The cost of a step, typed (the preset becomes custom)."""
+        self.step_cost = read_number(typed, STEP_COST, self.step_cost)
         self.preset = "custom"
         self.changed.add("preset")
         self._curve()
+        return f"step cost = {number_text(self.step_cost)} in use"
 
     def oracle_at(self, w: np.ndarray) -> tuple[float, float]:
         """mu at weights w (on the simplex) under the values and step cost now, and its standard

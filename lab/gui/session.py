@@ -10,6 +10,7 @@ in what the background threads (a skill loader, a `BackgroundRun`) finished.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -25,6 +26,7 @@ from lab.gui.bandit_panel import BanditPanel
 from lab.gui.context_panel import ContextPanel
 from lab.gui.preferences_panel import PreferencesPanel
 from lab.gui.skills_panel import SkillsPanel, load_skills
+from lab.gui.state import ALL_PARTS, MESSAGE_SECONDS, SET_BY_SESSION, TYPED
 from lab.gui.watch_panel import AT_END, BOARD_RATE, WatchPanel
 from lab.gui.weights_panel import WeightsPanel
 from lab.loop.preferences import Preference
@@ -63,7 +65,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.stream_to = stream_to
         self.files = Path(files)
         self.rng = np.random.default_rng(seed)
-        self.changed, self.messages = set(), {}
+        self.changed, self.messages, self.refusals, self._said_at = set(), {}, {}, {}
         # Skills
         self.skills_spec, self.tasks = skills_spec, tuple(tasks)
         self.source, self.truth = load_skills(
@@ -95,23 +97,72 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self._context_changed()
 
     def apply(self, requests: dict[str, Any]) -> None:
-        """Apply what the page asked for, in order; a refused request leaves a message for its
-        section, a good one clears it (or leaves the line it returns)."""
+        """Apply what the page asked for, in order. A typed field's refused value is kept under
+        its key in `refusals` until the field holds a value in use again; another request's
+        refusal or news is its section's message for `MESSAGE_SECONDS`. Whatever a request
+        raises is said in the page, and the session goes on."""
         for key, value in requests.items():
             name, _, index = key.partition("/")
             section, handler = self._handlers[name]
             try:
                 said = handler(int(index), value) if index else handler(value)
-                self.messages[section] = said if isinstance(said, str) else ""
             except (ValueError, OSError) as error:
-                self.messages[section] = f"Refused: {error}"
-            self.changed.add("messages")
+                said = f"Refused: {error}"
+            except Exception as error:  # a bug: said in the page, which goes on
+                said = f"Failed: {error!r}"
+                self.changed |= ALL_PARTS
+            said = said if isinstance(said, str) else ""
+            if name in TYPED:
+                if said.startswith(("Refused", "Failed")):
+                    self.refusals[key] = said
+                    self.changed.add("messages")
+                    continue
+                self.refusals.pop(key, None)
+            self.say(section, said)
+        self._settle()
+
+    def say(self, section: str, said: str) -> None:
+        """`said` under `section`'s controls, for `MESSAGE_SECONDS` ("" clears it)."""
+        self.messages[section] = said
+        self._said_at[section] = time.monotonic()
+        self.changed.add("messages")
+
+    def recover(self, section: str, what: str, error: Exception) -> None:
+        """After `error` escaped `what` (a bug): say so in `section`, show every part again."""
+        self.say(section, f"Failed: {what}: {error!r}; the page goes on")
+        self.changed |= ALL_PARTS
+
+    def section_message(self, section: str) -> str:
+        """What `section` shows under its controls: its typed fields' refusals, then its
+        message."""
+        lines = [said for key, said in self.refusals.items() if self._section_of(key) == section]
+        if self.messages.get(section):
+            lines.append(self.messages[section])
+        return "\n\n".join(lines)
+
+    def _section_of(self, key: str) -> str:
+        return self._handlers[key.partition("/")[0]][0]
+
+    def _settle(self) -> None:
+        """Forget the refusals of fields the session has just set to the values in use, and the
+        messages older than `MESSAGE_SECONDS`."""
+        for group, names in SET_BY_SESSION.items():
+            if group in self.changed:
+                for key in [k for k in self.refusals if k.partition("/")[0] in names]:
+                    del self.refusals[key]
+                    self.changed.add("messages")
+        now = time.monotonic()
+        for section, said in self.messages.items():
+            if said and now - self._said_at.get(section, now) > MESSAGE_SECONDS:
+                self.messages[section] = ""
+                self.changed.add("messages")
 
     def _request_handlers(self) -> dict[str, tuple[str, Callable[..., Any]]]:
         """Request name: (the page's section that shows its message, what applies it)."""
         return {
             "skills": ("skills", self.request_skills),
             "w": ("weights", self.set_w),
+            "w_typed": ("weights", self.set_typed_w),
             "weight": ("weights", self.set_weight),
             "tau": ("weights", self.set_tau),
             "preset": ("preferences", self.set_preset),
@@ -138,9 +189,11 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         }
 
     def poll(self) -> None:
-        """Take in what the background threads finished: loaded skills, a run's iterations."""
+        """Take in what the background threads finished (loaded skills, a run's iterations),
+        and let old messages go."""
         self._take_loaded_skills()
         self._take_run_news()
+        self._settle()
 
     def close(self) -> None:
         """Stop the bandit run (closing its recording) and the skill loader."""

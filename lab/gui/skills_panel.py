@@ -74,4 +74,4 @@ class SkillsPanel(SessionState):
             self._curve()
             self._start(self.layout)
             self._context_changed()
-        self.changed |= {"skills", "messages", "sliders"}
+        self.changed |= {"skills", "messages", "sliders", "w_field", "tau_field"}

@@ -26,16 +26,35 @@ from lab.gui.background_run import BackgroundRun, RunView
 from lab.loop.sources import SkillSource
 from lab.loop.truth import BestWeights, Truth
 
+ALL_PARTS = {"skills", "weights", "curve", "context", "layout", "frame", "maps", "status"}
+ALL_PARTS |= {"messages", "sliders", "w_field", "tau_field", "prefs", "context_controls", "bandit"}
+"""Every part of the page `changed` can name (a new page shows them all)."""
+TYPED = {"tau", "w_typed", "value", "step_cost", "pref_seed"}
+"""The requests of typed fields (their text, read by `lab.gui.fields`): a refusal stays beside
+the field while it holds the refused text."""
+SET_BY_SESSION = {
+    "w_field": {"w_typed"},
+    "tau_field": {"tau"},
+    "prefs": {"value", "step_cost"},
+    "context_controls": {"pref_seed"},
+}
+"""The typed fields the session sets to the values in use, by the part of `changed` that says
+so (their refusals then go)."""
+MESSAGE_SECONDS = 20.0
+"""How long a section shows the news or refusal of a request (not of a typed field's): a tab
+opened later is not greeted by old news."""
+
 
 class SessionState:
     """Everything the page shows and changes; see the module docstring.
 
     `changed` names the parts that changed since the page last showed them: skills, weights,
     curve, context, layout, frame, maps, status, bandit, messages, and the controls whose
-    values the session set itself: sliders (weights and tau), prefs (preset, values, step
-    cost), preset (the preset alone), context_controls (seed, leading coordinates). A person's
-    accepted edit is never echoed back into its control (while a slider is dragged, the echo
-    would be older than the slider); a refused weight or tau snaps back.
+    values the session set itself: sliders (the weight sliders), w_field (two skills' typed
+    w), tau_field, prefs (preset, values, step cost), preset (the preset alone),
+    context_controls (seed, leading coordinates). A person's accepted edit is never echoed
+    back into its control (while a slider is dragged or a number typed, the echo would be older
+    than the control); a refused typed value stays in its field, beside its refusal.
     """
 
     # the session (session.py)
@@ -44,7 +63,11 @@ class SessionState:
     skill loaded is of these tasks, so the page's weight controls never change)"""
     changed: set[str]
     messages: dict[str, str]
-    """the line each section of the page shows under its controls ("Refused: ..." or news)"""
+    """the line each section of the page shows under its controls ("Refused: ..." or news),
+    for `MESSAGE_SECONDS` after `_said_at`"""
+    refusals: dict[str, str]
+    """each typed field's refusal (by its request key), while the field holds the text refused"""
+    _said_at: dict[str, float]
     rng: np.random.Generator
     """draws the layouts and contexts"""
     truth_layouts: int
