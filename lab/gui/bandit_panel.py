@@ -7,8 +7,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 import bandits
 from lab.gui.background_run import BackgroundRun
 from lab.gui.fields import MAX_ITERATIONS, MAX_SEED, NumberRule
@@ -98,7 +96,8 @@ class BanditPanel(SessionState):
         return self.run
 
     def _take_run_news(self) -> None:
-        """What the run's worker did since last asked: its weight for the context, its error."""
+        """What the run's worker did since last asked: its t and weight for the context (if it
+        answers the context panel), its error."""
         run = self.run
         if run is None:
             return
@@ -106,10 +105,10 @@ class BanditPanel(SessionState):
         if view is not self._seen_view:
             self._seen_view = view
             choice = view.choice
-            if self.context_bandit == "run" and choice and choice[0] is self.context:
-                if self.bandit_weight is None or not np.array_equal(self.bandit_weight, choice[1]):
+            if self.context_bandit == "run":  # the context panel shows the run's t
+                self.changed.add("context")
+                if choice and choice[0] is self.context:
                     self.bandit_weight = choice[1]
-                    self.changed.add("context")
         if run.error and self.messages.get("bandit") != run.error:
             self.messages["bandit"] = run.error
             self.changed.add("messages")
