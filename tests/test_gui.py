@@ -78,6 +78,7 @@ def live(tmp_path):
         session = Session(
             "oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd", files=tmp_path
         )
+        session.wait_for_skills()
         served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
         yield served
         served.close()
@@ -366,6 +367,7 @@ def test_a_sweep_checkpoint_loads_as_the_context_panels_bandit(tmp_path):
     checkpoint.parent.mkdir(parents=True)
     checkpoint.write_text(json.dumps(runs.state_dict()))
     session = Session("oracle", truth_layouts=50, max_steps=200, files=tmp_path)
+    session.wait_for_skills()
     try:
         file = "sweep-paper-oracle/checkpoints/all.json"  # relative to --files
         session.load_state(f"{file}#{specs[1].name}")
@@ -420,7 +422,8 @@ def test_a_second_lab_gui_on_the_same_record_is_refused(tmp_path):
     record = tmp_path / "same.rrd"
     first = lab_gui("--record", str(record))
     try:
-        assert first.stdout.readline().startswith("loading skills"), "the first did not start"
+        started = any(line.startswith("lab gui: http://") for line in first.stdout)
+        assert started, "the first did not start"
         said = refused_at_once("--record", str(record))
         assert f"{record} is being written by another process (pid {first.pid})" in said
         first.send_signal(signal.SIGINT)
@@ -448,6 +451,7 @@ def test_later_runs_record_to_the_next_free_file_and_a_bad_one_is_refused_in_the
     (tmp_path / "gui-2.rrd").write_bytes(b"kept")
     (tmp_path / "afile").write_text("a regular file")
     session = Session("oracle", truth_layouts=20, max_steps=200, record=tmp_path / "gui.rrd")
+    session.wait_for_skills()
     try:
         recorded = []
         for _ in range(2):
@@ -479,7 +483,9 @@ def test_lab_gui_compose_max_weighted_plays_and_scores_the_original_codes_rule(t
     """`lab gui --compose max-weighted`: the watched agent, its truth and a run started in the
     page all compose by max_i w_i Q_i; the page names the rule as not Eq. 9."""
     session = Session("oracle", truth_layouts=200, max_steps=200, rule="max-weighted")
+    session.wait_for_skills()
     eq9 = Session("oracle", truth_layouts=200, max_steps=200)
+    eq9.wait_for_skills()
     try:
         session.apply({"weight/0": 0.3, "weight/1": 0.7})
         w = session.weights
@@ -498,3 +504,27 @@ def test_lab_gui_compose_max_weighted_plays_and_scores_the_original_codes_rule(t
     finally:
         session.close()
         eq9.close()
+
+
+def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp_path):
+    """The truth over the layouts is computed in the background: the page shows its progress,
+    refuses a run until it is ready, then shows the oracle's numbers."""
+    with skills.use_threads(1):
+        session = Session("oracle", truth_layouts=4000, max_steps=200, files=tmp_path)
+        served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
+    try:
+        assert session.truth is None  # served at once, not after the truth
+        page = browser.new_context(viewport={"width": 1500, "height": 1000}).new_page()
+        page.goto(served.url)
+        shows(page, "loading skills 'oracle' and the oracle's truth over 4000 layouts: ")
+        page.get_by_role("tab", name="Bandit mode").click()
+        click(page, "Start")
+        shows(page, "(start the run when they are ready)")
+        assert session.run is None
+        shows(page, "oracle: w* = ")  # the truth is ready: its numbers replace the progress
+        assert session.truth is not None and session.truth.progress == 1.0
+        skills_line = page.locator("p").filter(has_text="2 skills, in the order of their")
+        expect(skills_line).not_to_contain_text("loading")
+        page.context.close()
+    finally:
+        served.close()

@@ -44,6 +44,7 @@ def live(tmp_path):
     """A fresh `lab gui` in this process, its files directory `tmp_path / "files"`."""
     with skills.use_threads(1):
         session = Session("oracle", truth_layouts=20, max_steps=200, files=tmp_path / "files")
+        session.wait_for_skills()
         served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
         yield served
         served.close()

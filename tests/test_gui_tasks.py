@@ -117,6 +117,7 @@ def lab_gui_three(tmp_path):
 def in_process(tmp_path, tasks: tuple[str, ...], layouts: int = LAYOUTS) -> LiveGui:
     with skills.use_threads(1):
         session = Session("oracle", layouts, max_steps=200, files=tmp_path, tasks=tasks)
+        session.wait_for_skills()
         return LiveGui(session, "127.0.0.1", free_ports(1)[0])
 
 
@@ -253,6 +254,7 @@ def test_six_skills_six_sliders_and_the_maps_in_rows(browser, tmp_path, screensh
 
 def test_the_oracles_mu_at_weights_off_the_grid_is_exact(tmp_path):
     session = Session("oracle", LAYOUTS, max_steps=200, tasks=THREE)
+    session.wait_for_skills()
     try:
         session.apply({"weight/0": 0.9, "weight/1": 0.25})  # (0.9, 0.25, 1) over their sum
         w = session.weights

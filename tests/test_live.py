@@ -142,6 +142,7 @@ def test_a_bandit_run_started_in_the_gui_streams_what_it_records(rerun_env, tmp_
     server = receiver(rerun_env, port, received)
     url = f"rerun+http://127.0.0.1:{port}/proxy"
     session = Session("oracle", truth_layouts=20, max_steps=50, record=written, stream_to=url)
+    session.wait_for_skills()
     try:
         session.apply({"start_run": {"bandit": "hoo", "params": "", "seed": 0, "iterations": 30}})
         assert session.messages["bandit"] == "", session.messages

@@ -118,10 +118,7 @@ def main(settings: GuiSettings) -> None:
 
         held.enter_context(skills.use_threads(settings.threads))
         print(
-            f"loading skills {settings.skills!r} ({', '.join(settings.task_names())}) and the "
-            f"oracle's truth over "
-            f"{settings.truth_layouts} layouts (the first time for these skills under a minute for "
-            f"two, longer for more; then seconds: it is kept in {cache_directory()}) ...",
+            f"loading skills {settings.skills!r} ({', '.join(settings.task_names())}) ...",
             flush=True,
         )
         session, live = None, None
@@ -148,6 +145,13 @@ def main(settings: GuiSettings) -> None:
                     flush=True,
                 )
             print(f"bandit states: loaded and saved inside {settings.files}{os.sep}", flush=True)
+            print(
+                f"the oracle's truth over {settings.truth_layouts} layouts is computed in the "
+                f"background (the first time for these skills under a minute for two, longer "
+                f"for more; then seconds: it is kept in {cache_directory()}); the page shows "
+                "its progress",
+                flush=True,
+            )
             print(f"lab gui: {live.url}  (Ctrl-C stops it)", flush=True)
             while live.alive:
                 time.sleep(0.2)

@@ -30,7 +30,7 @@ class BanditPanel(SessionState):
         if self.run and self.run.going:
             raise ValueError("a bandit run is going: stop it first")
         if self._loading:
-            raise ValueError("skills are loading: start the run when they are ready")
+            raise ValueError(f"{self.loading_text()} (start the run when they are ready)")
         if bandit not in bandits.NAMES:
             raise ValueError(f"unknown bandit {bandit!r}; one of {', '.join(bandits.NAMES)}")
         seed = int(RUN_SEED.read(seed, "no run is started"))

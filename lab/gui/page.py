@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import viser
 import viser.uplot
 
@@ -64,6 +65,47 @@ if importlib.util.find_spec("cv2") is None:
     # that fails is searched for again every time, half a millisecond a frame. None in
     # sys.modules makes it fail at once, as it would anyway.
     sys.modules["cv2"] = None
+
+
+def points(label: str, colour: str, size: float) -> viser.uplot.Series:
+    """A series drawn as points only (NaN elsewhere), in `colour`."""
+    marks = viser.uplot.Series_Points(show=True, size=size, fill=colour, stroke=colour)
+    return viser.uplot.Series(label=label, stroke=colour, width=0, points=marks)
+
+
+CURVE_SERIES = (
+    viser.uplot.Series(label="w"),
+    viser.uplot.Series(label="mu(w)", stroke="blue", points=viser.uplot.Series_Points(show=False)),
+    viser.uplot.Series(label="w* interval", stroke="orange", width=5),
+    points("w*", "red", 11),
+    points("your w", "black", 8),
+)
+"""The mu(w) plot: the curve, the weights within a standard error of the best (w*'s interval)
+drawn thick over it, w* and the manual w marked on it."""
+
+
+def curve_data(session: Session) -> tuple[np.ndarray, ...]:
+    """The mu(w) plot's data over `GRID` (NaN while there is no truth): mu, mu on w*'s interval,
+    mu at w* and at the manual w (each at the grid's nearest w)."""
+    blank = np.full(len(GRID), np.nan)
+    mu, best = session.mu, session.best
+    if mu is None or best is None:
+        return GRID, blank, blank, blank, blank
+    interval = np.where((GRID >= best.low - 1e-9) & (GRID <= best.high + 1e-9), mu, np.nan)
+    marks = []
+    for w in (best.midpoint, session.weights[0]):
+        mark = blank.copy()
+        k = int(np.abs(GRID - w).argmin())
+        mark[k] = mu[k]
+        marks.append(mark)
+    return GRID, mu, interval, *marks
+
+
+def curve_scales(session: Session) -> dict[str, viser.uplot.Scale]:
+    """The mu(w) plot's axes (`pictures.curve_scales`; w alone while there is no truth)."""
+    if session.mu is None:
+        return {"x": viser.uplot.Scale(time=False)}
+    return pictures.curve_scales(session.mu)
 
 
 class Page:
@@ -198,14 +240,12 @@ class Page:
             self.curve_plot = None  # mu(w) is a curve for two skills only
             if len(self.names) == 2:  # the truth's grid is then (w, 1 - w) for w on GRID
                 self.curve_plot = gui.add_uplot(
-                    (GRID, session.mu),
-                    (
-                        viser.uplot.Series(label="w"),
-                        viser.uplot.Series(label="mu(w)", stroke="blue"),
-                    ),
+                    curve_data(session),
+                    CURVE_SERIES,
                     title=f"oracle: mu(w), w the weight of {self.names[0]}",
-                    scales=pictures.curve_scales(session.mu),
+                    scales=curve_scales(session),
                     aspect=1.6,
+                    padding=(18, 12, 0, 0),  # room for the top tick's label
                 )
             self.curve_md = gui.add_markdown("")
             self._message("preferences")
@@ -296,9 +336,10 @@ class Page:
                 self.status_md.content = status_text(session)
             if "skills" in changed:
                 self.skills_md.content = skills_text(session)
-            if "curve" in changed and self.curve_plot is not None:
-                self.curve_plot.data = (GRID, session.mu)
-                self.curve_plot.scales = pictures.curve_scales(session.mu)
+            if changed & {"curve", "weights"} and self.curve_plot is not None:
+                self.curve_plot.data = curve_data(session)
+                if "curve" in changed:
+                    self.curve_plot.scales = curve_scales(session)
             if changed & {"weights", "curve"}:
                 self.weights_md.content = weights_text(session)
                 self.curve_md.content = oracle_text(session)

@@ -82,8 +82,12 @@ class PreferencesPanel(SessionState):
         return float(returns.mean()), float(spread / np.sqrt(len(returns)))
 
     def _curve(self) -> None:
-        """The oracle's mu, its standard errors and w* under the values and step cost now."""
+        """The oracle's mu, its standard errors and w* under the values and step cost now (None
+        while there is no truth yet)."""
+        self.changed.add("curve")
+        if self.truth is None:
+            self.mu = self.mu_se = self.best = None
+            return
         self.mu = self.truth.curve(self.values, self.step_cost)
         self.mu_se = self.truth.standard_errors(self.values, self.step_cost)
         self.best = self.truth.best(self.values, self.step_cost)
-        self.changed.add("curve")

@@ -19,7 +19,6 @@ from collections.abc import Callable
 from lab.gui.page import Page
 from lab.gui.session import Session
 
-
 SHOW_FAILURES = 3
 """Failures in a row of showing the page after which the loop ends (`lab gui` exits non-zero)."""
 

@@ -25,12 +25,12 @@ from lab.env.vector import CollectVectorEnv
 from lab.gui.bandit_panel import BanditPanel
 from lab.gui.context_panel import ContextPanel
 from lab.gui.preferences_panel import PreferencesPanel
-from lab.gui.skills_panel import SkillsPanel, load_skills
+from lab.gui.skills_panel import SkillsPanel
 from lab.gui.state import ALL_PARTS, MESSAGE_SECONDS, SET_BY_SESSION, TYPED
 from lab.gui.watch_panel import AT_END, BOARD_RATE, WatchPanel
 from lab.gui.weights_panel import WeightsPanel
 from lab.loop.preferences import Preference
-from lab.loop.sources import SKILLS
+from lab.loop.sources import SKILLS, load_source
 
 
 class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPanel, BanditPanel):
@@ -66,13 +66,12 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.files = Path(files)
         self.rng = np.random.default_rng(seed)
         self.changed, self.messages, self.refusals, self._said_at = set(), {}, {}, {}
-        # Skills
+        # Skills: the truth about them computed in the background (the page shows its progress)
         self.skills_spec, self.tasks = skills_spec, tuple(tasks)
-        self.source, self.truth = load_skills(
-            skills_spec, truth_layouts, max_steps, skills_tau, cache, rule, self.tasks
-        )
-        self._loading = None
+        self.source, self.truth = load_source(skills_spec, skills_tau, self.tasks), None
         self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="load-skills")
+        self._progress_shown = 0.0
+        self._load(skills_spec, self.source)
         # Manual weights: equal (two skills: w = 0.5)
         self.raw_weights = np.full(len(self.source.names), 1.0)
         self.tau = self.source.tau

@@ -91,8 +91,13 @@ class SessionState:
     # Skills (skills_panel.py)
     skills_spec: str
     source: SkillSource
-    truth: Truth
+    truth: Truth | None
+    """the oracle's truth about `source` (None until the loader has computed the first)"""
     _loading: tuple[str, Future] | None
+    """the skills being loaded, and the loader's future (skills, truth)"""
+    _computing: Truth | None
+    """the truth the loader computes (its `progress` is shown)"""
+    _progress_shown: float
     _loader: ThreadPoolExecutor
 
     # Manual weights (weights_panel.py)
@@ -106,12 +111,13 @@ class SessionState:
     values: np.ndarray
     """v(o) of each object, in the order of `lab.env.game.OBJECTS`"""
     step_cost: float
-    mu: np.ndarray
-    """the oracle's mu at each weight vector of `truth.weights` (two skills: (w, 1 - w) for w on
-    `lab.loop.truth.GRID`, so mu(w) is a curve; more: the simplex grid of step 0.1)"""
-    mu_se: np.ndarray
+    mu: np.ndarray | None
+    """the oracle's mu at each weight vector of `truth.weights` (two skills: (w, 1 - w) for w
+    on `lab.loop.truth.GRID`, so mu(w) is a curve; more: the simplex grid of step 0.1); None
+    without a truth"""
+    mu_se: np.ndarray | None
     """mu's standard error over the truth's layouts, at each weight vector of `truth.weights`"""
-    best: BestWeights
+    best: BestWeights | None
     """the oracle's weights tied for best, w* (their midpoint, or centre) and mu there"""
     _outcomes: dict[tuple[float, ...], np.ndarray]
     """each layout's outcomes [layouts, 7] at weights off the grid, as `oracle_at` played them

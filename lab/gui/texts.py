@@ -32,13 +32,18 @@ TOP = 5
 
 def skills_text(session: Session) -> str:
     names = ", ".join(f"**{name}**" for name in session.source.names)
-    loading = f" · loading **{session.loading}** ..." if session.loading else ""
+    loading = f" · **{session.loading_text()}**" if session.loading else ""
     n = len(session.source.names)
     return (
         f"{n} skills, in the order of their weights: {names} from **{session.skills_spec}**, "
         f"tau **{session.source.tau:g}**, composed by {skills.RULE_NAMES[session.rule]}; the "
-        f"oracle's truth over {len(session.truth.layouts)} layouts{loading}"
+        f"oracle's truth over {session.truth_layouts} layouts{loading}"
     )
+
+
+def waiting_text(session: Session) -> str:
+    """What the oracle's numbers wait for, before the first truth is ready."""
+    return f"oracle: {session.loading_text() or 'no truth: load skills'}"
 
 
 def weights_text(session: Session) -> str:
@@ -58,6 +63,8 @@ def weights_text(session: Session) -> str:
 def oracle_text(session: Session) -> str:
     """The oracle's numbers under the preference now (see the module docstring)."""
     w, best, tau = session.weights, session.best, session.source.tau
+    if best is None:
+        return waiting_text(session)
     mu, se = session.oracle_at(w)
     if len(w) == 2:
         text = (
@@ -103,8 +110,10 @@ def top_table(session: Session) -> str:
 
 
 def context_text(session: Session) -> str:
-    best = session.oracle_for_context
-    if session.truth.n_skills == 2:
+    best = session.oracle_for_context if session.truth else None
+    if best is None:
+        oracle = waiting_text(session)
+    elif session.truth.n_skills == 2:
         oracle = (
             f"**oracle** w\\*(x) = {best.midpoint:.2f} [{best.low:.2f}, {best.high:.2f}] "
             f"(mu {best.mean_reward:.4f})"

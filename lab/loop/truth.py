@@ -186,6 +186,9 @@ class Truth:
                 f"{kept}) ..."
             )
         self._means: dict[tuple[float, ...], np.ndarray] = {}
+        self.progress = 0.0
+        """the share of the layouts on which the grid's weights are played so far (1.0 once
+        `tabulate` is done; another thread may read it while it works)"""
         self._grid: np.ndarray | None = None  # [G, layouts, 7] float32
         self._grid_means: np.ndarray | None = None  # [G, 7]
 
@@ -301,12 +304,13 @@ class Truth:
                 for part, outcomes in self._play(self.weights):
                     sums += outcomes.sum(axis=1)
                     grid[:, part] = outcomes
+                    self.progress = part.stop / len(self.layouts)
                 means = sums / len(self.layouts)
                 if self._cache:
                     self._cache.save(f"{name}-layouts", grid)
                     self._cache.save(f"{name}-means", means)
                 self.value_maps.keep()
-            self._grid_means, self._grid = means, grid
+            self._grid_means, self._grid, self.progress = means, grid, 1.0
             self._means.update((weight_key(w), m) for w, m in zip(self.weights, means, strict=True))
         return self._grid_means, self._grid
 
