@@ -9,9 +9,13 @@ its default rate (`lab.gui.watch_panel.BOARD_RATE`, 1 update/s) and again with i
 only when paused (0: each update of the 3-D scene costs a software render that the 2-D panels
 wait behind):
 
-1. frames/s: the changes of the frame image's `src` (each is a new frame shown) and of the value
-   maps' image (redrawn every step: the agent's cell is outlined), counted by a
-   MutationObserver over `--seconds`. Goal: >= 20 frames/s, with the value maps.
+1. frames/s: the steps the page shows a second (its status line's step count changes once a
+   step, in the same batch as the step's frame and value maps), the steps it skipped (its count
+   jumped: a frame the browser never showed), and the changes of the frame image's `src` and of
+   the value maps' image a second, counted by MutationObservers over `--seconds`. An image
+   changes on fewer steps than the count: a pickup leaves the frame as it was (the game draws
+   the object until the episode ends) and the agent where it was. Goal: >= 30 frames/s (every
+   step at the top speed, 30 steps/s), with the value maps.
 2. weight-change latency, while the agent plays: from the keydown on the slider of w (the
    purple circle's weight; Home / End in turn: w = 0.00 / 1.00) to the moment the page shows
    the agent's next action chosen at the new w ("next: east (w = 0.00)").
@@ -19,12 +23,14 @@ wait behind):
    percentile of `--changes` changes (median and max printed too).
 
 The server and the browser share this machine's cores with whatever else runs on it: the
-figures vary from run to run.
+figures vary from run to run, and the machine's load average (1, 5, 15 minutes) is printed at
+the start and the end beside them.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import signal
 import socket
@@ -36,11 +42,11 @@ from playwright.sync_api import Page, sync_playwright
 
 from lab.gui.watch_panel import BOARD_RATE
 
-FPS_GOAL = 20.0
+FPS_GOAL = 30.0
 LATENCY_GOAL_MS = 100.0
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync"]
 
-COUNT_SRC_CHANGES = """([labels, ms]) => new Promise(resolve => {
+COUNT_FRAMES = """([labels, ms]) => new Promise(resolve => {
   const images = labels.map(label => {
     const caption = [...document.querySelectorAll('p')].find(p => p.textContent.startsWith(label));
     return caption.parentElement.querySelector('img');
@@ -51,7 +57,21 @@ COUNT_SRC_CHANGES = """([labels, ms]) => new Promise(resolve => {
     observer.observe(image, {attributes: true, attributeFilter: ['src']});
     return observer;
   });
-  setTimeout(() => { observers.forEach(o => o.disconnect()); resolve(counts); }, ms);
+  const shown = () => +((document.body.innerText.match(/step (\\d+) · took/) || [0, -1])[1]);
+  let step = shown(), steps = 0, skipped = 0, first = null, last = null;
+  const status = new MutationObserver(() => {
+    const now = shown();
+    if (now === step) return;
+    if (now > step + 1) skipped += now - step - 1;
+    [step, steps, last] = [now, steps + 1, performance.now()];
+    if (first === null) first = last;
+  });
+  status.observe(document.body, {subtree: true, childList: true, characterData: true});
+  setTimeout(() => {
+    [...observers, status].forEach(o => o.disconnect());
+    const rate = steps > 1 ? (steps - 1) * 1000 / (last - first) : 0;
+    resolve([rate, skipped, ...counts.map(c => c * 1000 / ms)]);
+  }, ms);
 })"""
 
 LATENCY_PROBE = """(target) => {
@@ -103,15 +123,16 @@ def set_slider(page: Page, label: str, value: int) -> None:
         thumb.press("ArrowRight")
 
 
-def measure(page: Page, seconds: float, changes: int) -> tuple[list[int], list[float]]:
-    """Frames counted over `seconds` and the latencies of `changes` weight changes, playing."""
+def measure(page: Page, seconds: float, changes: int) -> tuple[list[float], list[float]]:
+    """Over `seconds`: steps shown a second, steps skipped, frame and value maps images' changes
+    a second; and the latencies of `changes` weight changes; all playing."""
     speed = slider(page, "speed (steps/s)")
     speed.focus()
     speed.press("End")
     page.get_by_role("button", name="Play", exact=True).click()
     page.locator("p").filter(has_text="playing").first.wait_for()
     page.wait_for_timeout(1000)
-    counts = page.evaluate(COUNT_SRC_CHANGES, [["frame", "max_a Q: "], int(seconds * 1000)])
+    counts = page.evaluate(COUNT_FRAMES, [["frame", "max_a Q: "], int(seconds * 1000)])
     weight = slider(page, "purple_circle")
     weight.focus()
     latencies = []
@@ -125,15 +146,18 @@ def measure(page: Page, seconds: float, changes: int) -> tuple[list[int], list[f
     return counts, latencies
 
 
-def report(board: int, seconds: float, counts: list[int], latencies: list[float]) -> None:
-    fps, maps_fps = counts[0] / seconds, counts[1] / seconds
+def report(board: int, seconds: float, counts: list[float], latencies: list[float]) -> None:
+    fps, skipped, frame_fps, maps_fps = counts
     ms = sorted(latencies)
     p90 = ms[min(len(ms) - 1, round(0.9 * (len(ms) - 1)))]
     print(f"  3-D board at {board} updates/s{' (the default)' if board == BOARD_RATE else ''}:")
     print(
-        f"    live view: {fps:.1f} frames/s, value maps {maps_fps:.1f} redraws/s, over "
-        f"{seconds:g} s; goal >= {FPS_GOAL:g} frames/s with the maps: "
-        f"{verdict(min(fps, maps_fps) >= FPS_GOAL)}"
+        f"    live view: {fps:.1f} frames/s (steps shown), {skipped:.0f} skipped, over "
+        f"{seconds:g} s; goal >= {FPS_GOAL:g} frames/s with the maps: {verdict(fps >= FPS_GOAL)}"
+    )
+    print(
+        f"    images changed: frame {frame_fps:.1f}/s, value maps {maps_fps:.1f}/s (a pickup "
+        "changes neither)"
     )
     print(
         f"    weight change -> next action shown: median {statistics.median(ms):.0f} ms, "
@@ -148,6 +172,7 @@ def main() -> None:
     options.add_argument("--seconds", type=float, default=5.0, help="how long to count frames")
     options.add_argument("--changes", type=int, default=20, help="weight changes to time")
     args = options.parse_args()
+    load_at_start = os.getloadavg()
     process, url = start_gui(args.skills)
     results = []
     try:
@@ -165,7 +190,13 @@ def main() -> None:
     finally:
         process.send_signal(signal.SIGINT)
         process.wait(timeout=60)
+    load_at_end = os.getloadavg()
     print(f"lab gui --skills {args.skills}, chromium headless (software WebGL), speed at maximum")
+    print(
+        f"  load average (1, 5, 15 min) on {os.cpu_count()} cores: at the start "
+        f"{', '.join(f'{x:.2f}' for x in load_at_start)}; at the end "
+        f"{', '.join(f'{x:.2f}' for x in load_at_end)}"
+    )
     for board, counts, latencies in results:
         report(board, args.seconds, counts, latencies)
 

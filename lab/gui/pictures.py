@@ -23,6 +23,13 @@ MAPS_A_ROW = 4
 """Value maps side by side (the composed one, then a skill's each); more go on the next row."""
 FLOOR_SCALE = 4
 """The 3-D floor's image is the value map enlarged this many times (sharper in the scene)."""
+WALL_HEIGHT = 0.8
+"""The 3-D walls' height (a cell is 1 x 1)."""
+AGENT_RADIUS = 0.3
+"""The 3-D agent's radius: a ball resting on the walls' height, so that no wall hides it."""
+AMBIENT, SUN = 2.5, 0.9
+"""The 3-D scene's lights: ambient, and from above the camera. Under them (and the client's
+tone mapping) the walls' faces show about the game's wall colour, the tops a little lighter."""
 CURVE_DEPTH = 0.3
 """The mu(w) plot shows mu from the best's minus this up (the ends of a peaked curve may fall
 far below: max-weighted's w = 0 loops, and its curve would be a flat line at this scale)."""
@@ -104,21 +111,30 @@ def arms_picture(
 
 
 class Board:
-    """The board in the 3-D scene: walls, the six objects, the agent; the floor shows the
-    composed values max_a Q_w of each cell (blue low, yellow high)."""
+    """The board in the 3-D scene: walls, the six objects, the agent (a dark ball above the
+    walls), in the game's colours; the floor shows the composed values max_a Q_w of each cell
+    (blue low, yellow high)."""
 
     def __init__(self, server: viser.ViserServer) -> None:
         scene = server.scene
         scene.set_up_direction("+z")
-        scene.configure_default_lights(cast_shadow=False)  # shadows cost most in software WebGL
+        # viser's default lights shine from above and below only: the faces that look at the
+        # camera stayed black. Light from all sides instead, and a little from above the camera.
+        scene.configure_default_lights(enabled=False)
         scene.configure_environment_map(None)
-        flat = {"cast_shadow": False, "receive_shadow": False}
+        scene.add_light_ambient("/lights/ambient", intensity=AMBIENT)
+        scene.add_light_directional("/lights/sun", intensity=SUN, position=(0.0, -1.0, 2.0))
+        flat = {"cast_shadow": False, "receive_shadow": False}  # shadows cost most in software
         server.initial_camera.position = (0.0, -13.0, 16.0)  # far: software WebGL pays per pixel
         server.initial_camera.look_at = (0.0, 0.0, 0.0)
         for cell in np.flatnonzero(WALL.ravel()):
             x, y = self.xy(int(cell))
             scene.add_box(
-                f"/board/walls/{cell}", WALL_COLOUR, (1.0, 1.0, 0.8), position=(x, y, 0.4), **flat
+                f"/board/walls/{cell}",
+                WALL_COLOUR,
+                (1.0, 1.0, WALL_HEIGHT),
+                position=(x, y, WALL_HEIGHT / 2),
+                **flat,
             )
         blank = np.zeros((SIZE * MAP_SCALE, SIZE * MAP_SCALE, 3), dtype=np.uint8)
         self.floor = scene.add_image("/board/floor", blank, SIZE, SIZE, format="png", **flat)
@@ -130,7 +146,7 @@ class Board:
             else:
                 node = scene.add_box(f"/board/{name}", COLOURS[colour], (0.6, 0.6, 0.6), **flat)
             self.objects.append(node)
-        self.agent = scene.add_icosphere("/board/agent", 0.22, AGENT_COLOUR, **flat)
+        self.agent = scene.add_icosphere("/board/agent", AGENT_RADIUS, AGENT_COLOUR, **flat)
 
     @staticmethod
     def xy(cell: int) -> tuple[float, float]:
@@ -148,7 +164,7 @@ class Board:
         for i, (node, cell) in enumerate(zip(self.objects, session.layout[1:], strict=True)):
             node.position = (*self.xy(int(cell)), 0.32)
             node.visible = not (session.over and session.collected == i)
-        self.agent.position = (*self.xy(session.agent), 0.9)
+        self.agent.position = (*self.xy(session.agent), WALL_HEIGHT + AGENT_RADIUS)
 
 
 def curve_scales(mu: np.ndarray) -> dict[str, viser.uplot.Scale]:
