@@ -127,7 +127,6 @@ def options(command: str, paths: dict[str, str], tmp: Path, rng: random.Random) 
                 ["--record", rng.choice([paths["under_file"], paths["proc"], str(tmp / "x.txt")])],
                 ["--host", ""],
                 ["--seed", rng.choice(["-1", "x"])],
-                ["--files", paths["file"]],
             ]
         )
         return ["--skills", "oracle", *bad]

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 from playwright.sync_api import Page, expect
 from rerun.chunk import RrdReader
 from servers import chromium, free_ports
@@ -75,9 +76,7 @@ def live(tmp_path):
     """A fresh `lab gui` in this process: oracle skills, a small truth, a recording path, its
     files directory `tmp_path`."""
     with skills.use_threads(1):
-        session = Session(
-            "oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd", files=tmp_path
-        )
+        session = Session("oracle", truth_layouts=100, max_steps=200, record=tmp_path / "gui.rrd")
         session.wait_for_skills()
         served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
         yield served
@@ -189,7 +188,8 @@ def test_a_context_shows_the_bandits_and_the_oracles_weights(live, page, tmp_pat
     state = tmp_path / "linucb.json"
     state.write_text(json.dumps(trained.state_dict()))
     shows(page, "bandit: none yet")
-    enter(page, "bandit state", "linucb.json", "Load state")  # relative to --files
+    upload(page, state)
+    shows(page, "loaded linucb (t = 60) from linucb.json")
     shows(page, "bandit (linucb, loaded, t = 60)")
     before = control(page, "x[0:5]").input_value()
     click(page, "Draw random context")
@@ -219,21 +219,50 @@ def test_a_bandit_run_started_in_the_page_grows_its_plot_and_its_state_saves(liv
     assert live.page.learning_plot.data[0].size >= t_early + 5
     click(page, "Stop run")
     shows(page, "stopped")
-    # its state saved, inside --files, and never over a file unless the page says so
-    enter(page, "bandit state", "states/hoo.json", "Save state")
-    shows(page, f"saved hoo's state (t = {live.session.run.view.t}) to {tmp_path}/states/hoo.json")
-    saved = (tmp_path / "states" / "hoo.json").read_text()
-    click(page, "Save state")
-    shows(page, "Refused: " + f"{tmp_path}/states/hoo.json exists: tick overwrite to replace it")
-    assert (tmp_path / "states" / "hoo.json").read_text() == saved
-    page.get_by_label("overwrite").check()
-    click(page, "Save state")
-    shows(page, f"to {tmp_path}/states/hoo.json")
-    expect(page.get_by_label("overwrite")).not_to_be_checked()  # asked once, for one save
-    assert json.loads((tmp_path / "states" / "hoo.json").read_text())["name"] == "hoo"
-    enter(page, "bandit state", "../outside.json", "Save state")
-    shows(page, f"Refused: '../outside.json' leads outside {tmp_path}/ (lab gui --files)")
-    assert not (tmp_path.parent / "outside.json").exists()
+    # downloaded through the browser, and uploaded back as the context panel's bandit
+    state = download(page, "the bandit's state (JSON)", tmp_path)
+    assert state.name == f"{live.session.run.spec.name}-t{live.session.run.view.t}.json"
+    assert json.loads(state.read_text()) == live.session.run.bandit.state_dict()
+    iterations = download(page, "the run's w_t, R_t (CSV)", tmp_path).read_text().splitlines()
+    assert iterations[0] == "t,w_purple_circle,w_beige_square,R"
+    assert len(iterations) == 1 + live.session.run.view.t
+    t, w, _, reward = (float(v) for v in iterations[-1].split(","))
+    assert (t, w, reward) == (
+        live.session.run.view.t,
+        live.session.run.view.weights[-1, 0],
+        live.session.run.view.rewards[-1],
+    )
+    upload(page, state)
+    shows(page, f"Refused: {state.name} holds a hoo bandit; the context panel needs a contextual")
+
+
+def download(page: Page, button: str, folder: Path) -> Path:
+    """Press the Downloads panel's `button`; the file the browser got, saved in `folder`."""
+    with page.expect_download(timeout=TIMEOUT_MS) as got:
+        click(page, button)
+    path = folder / got.value.suggested_filename
+    got.value.save_as(path)
+    return path
+
+
+def upload(page: Page, path: Path) -> None:
+    """Upload `path` with the Context panel's upload button, as a person picks a file."""
+    with page.expect_file_chooser(timeout=TIMEOUT_MS) as chooser:
+        click(page, "Upload a bandit state")
+    chooser.value.set_files(path)
+
+
+def test_the_plots_download_as_the_session_has_them(live, page, tmp_path):
+    session = live.session
+    rows = download(page, "mu(w) (CSV)", tmp_path).read_text().splitlines()
+    assert rows[0] == "w_purple_circle,w_beige_square,mu,standard_error"
+    table = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])
+    np.testing.assert_array_equal(table[:, :2], session.truth.weights)
+    np.testing.assert_array_equal(table[:, 2], session.mu)
+    picture = download(page, "value maps (PNG)", tmp_path)
+    np.testing.assert_array_equal(np.asarray(Image.open(picture)), pictures.maps_picture(session))
+    click(page, "the bandit's state (JSON)")  # no run yet: said so
+    shows(page, "Refused: no bandit run's state to download: start one in Bandit mode")
 
 
 def scalar_rows(path: Path, entity: str) -> int:
@@ -366,19 +395,17 @@ def test_a_sweep_checkpoint_loads_as_the_context_panels_bandit(tmp_path):
     checkpoint = tmp_path / "sweep-paper-oracle" / "checkpoints" / "all.json"
     checkpoint.parent.mkdir(parents=True)
     checkpoint.write_text(json.dumps(runs.state_dict()))
-    session = Session("oracle", truth_layouts=50, max_steps=200, files=tmp_path)
+    session = Session("oracle", truth_layouts=50, max_steps=200)
     session.wait_for_skills()
     try:
-        file = "sweep-paper-oracle/checkpoints/all.json"  # relative to --files
-        session.load_state(f"{file}#{specs[1].name}")
-        assert session.loaded.state_dict() == runs.bandits[1].state_dict()
+        said = session.load_state(("all.json", checkpoint.read_bytes()))  # as uploaded
+        assert said == f"loaded linucb (t = 3) from all.json, run {specs[1].name}"
+        assert session.loaded.state_dict() == runs.bandits[1].state_dict()  # the first contextual
         assert session.pref_seed == 43 and session.context_bandit == "loaded"
-        session.load_state(file)  # its first contextual run
-        assert session.loaded.state_dict() == runs.bandits[1].state_dict()
-        with pytest.raises(ValueError, match="has no run 'nope'; it has ucb-"):
-            session.load_state(f"{file}#nope")
-        with pytest.raises(ValueError, match="is an absolute path: .* only inside"):
-            session.load_state(f"{checkpoint}#{specs[1].name}")
+        with pytest.raises(ValueError, match="not.json is not JSON"):
+            session.load_state(("not.json", b"{"))
+        with pytest.raises(ValueError, match="x.json: not a bandit state_dict: it has no 'format'"):
+            session.load_state(("x.json", b'{"name": "linucb"}'))
     finally:
         session.close()
 
@@ -413,8 +440,6 @@ def test_record_is_claimed_at_start_up_new_and_writable(tmp_path):
     assert "--record /proc/x.rrd cannot be written" in said
     said = refused_at_once("--record", str(existing / "x.rrd"))  # under a regular file
     assert f"--record {existing / 'x.rrd'} cannot be written: " in said
-    said = refused_at_once("--files", str(existing))
-    assert f"--files must name a directory, got {str(existing)!r}" in said
     assert sorted(path.name for path in tmp_path.iterdir()) == ["old.rrd"]
 
 
@@ -510,7 +535,7 @@ def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp
     """The truth over the layouts is computed in the background: the page shows its progress,
     refuses a run until it is ready, then shows the oracle's numbers."""
     with skills.use_threads(1):
-        session = Session("oracle", truth_layouts=4000, max_steps=200, files=tmp_path)
+        session = Session("oracle", truth_layouts=4000, max_steps=200)
         served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
     try:
         assert session.truth is None  # served at once, not after the truth
@@ -528,3 +553,22 @@ def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp
         page.context.close()
     finally:
         served.close()
+
+
+def test_watch_its_episodes_replays_the_runs_latest_episode(live, page):
+    """The Watch panel plays the run's latest episode (its layout at its w_t): under the same
+    preference its return is the run's R_t."""
+    page.get_by_role("tab", name="Bandit mode").click()
+    control(page, "iterations").fill("6")
+    click(page, "Start")
+    shows(page, "t = 6 / 6, finished")
+    click(page, "Watch its episodes")
+    shows(page, "watching the run's episode t = 6")
+    session, view = live.session, live.session.run.view
+    np.testing.assert_array_equal(session.layout, view.layout)
+    np.testing.assert_array_equal(session.weights, view.weights[-1])
+    page.get_by_role("tab", name="Watch").click()
+    expect(control(page, "at episode end")).to_have_value("the run's latest episode")
+    slide(page, "speed (steps/s)", "End")
+    expect(page.get_by_text(re.compile(r"last episode \d+: "))).to_be_visible()  # to its end
+    assert session.last_episode.endswith(f"return {view.rewards[-1]:.2f}"), session.last_episode

@@ -1,5 +1,5 @@
-"""Who may use `lab gui`: only the browser that opened the URL it printed (`lab.gui.guard`), and
-the page's files only inside `--files`.
+"""Who may use `lab gui`: only the browser that opened the URL it printed (`lab.gui.guard`); and
+the page writes no file on the server (states and plots go through the browser).
 
 A real server, real raw WebSocket and HTTP clients (the `websockets` package, `http.client`),
 and Debian's chromium on a page from another origin. Every refused client offers what would
@@ -11,7 +11,6 @@ keeps the session unchanged. If a viser or websockets upgrade unhooks the guard,
 import http.client
 import http.server
 import json
-import os
 import socket
 import threading
 import time
@@ -28,7 +27,6 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 from websockets.typing import Subprotocol
 
-import bandits
 import skills
 from lab.gui.guard import Guard, cookie_name, split_host
 from lab.gui.server import LiveGui
@@ -41,9 +39,9 @@ SUBPROTOCOL = Subprotocol(f"viser-v{viser.__version__}")
 
 @pytest.fixture
 def live(tmp_path):
-    """A fresh `lab gui` in this process, its files directory `tmp_path / "files"`."""
+    """A fresh `lab gui` in this process."""
     with skills.use_threads(1):
-        session = Session("oracle", truth_layouts=20, max_steps=200, files=tmp_path / "files")
+        session = Session("oracle", truth_layouts=20, max_steps=200)
         session.wait_for_skills()
         served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
         yield served
@@ -247,58 +245,30 @@ def test_the_bare_address_without_its_token_shows_why(browser, live):
         context.close()
 
 
-# -- the page's files: only inside --files ---------------------------------------------------
+# -- the page's files: none on the server -----------------------------------------------------
 
 
-def contextual_state(path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(bandits.make("linucb", seed=3).state_dict()))
-
-
-def test_states_load_only_from_inside_the_files_directory(live, tmp_path):
-    session, files = live.session, tmp_path / "files"
-    contextual_state(files / "mine.json")
-    contextual_state(tmp_path / "secret.json")
-    (files / "link.json").symlink_to(tmp_path / "secret.json")
-    (files / "up").symlink_to(tmp_path)
-    where = f"{files}/ (lab gui --files)"
-    only = f"the page reads and writes files only inside {where}"
-    for path, why in [
-        (str(tmp_path / "secret.json"), f"is an absolute path: {only}"),
-        ("../secret.json", f"'../secret.json' leads outside {where}"),
-        ("link.json", f"'link.json' leads outside {where}"),
-        ("up/secret.json", f"'up/secret.json' leads outside {where}"),
-        ("", f"name a file inside {where}"),
-        ("missing.json", f"no file 'missing.json' in {files}/"),
-    ]:
-        session.apply({"load_state": path})
-        said = session.messages["context"]
-        assert said.startswith("Refused: ") and why in said, (path, said)
-        assert session.loaded is None
-    session.apply({"load_state": "mine.json"})
-    assert session.messages["context"] == "" and session.loaded.name == "linucb"
-
-
-def test_a_state_saves_only_inside_and_replaces_a_file_only_when_asked(live, tmp_path):
-    session, files = live.session, tmp_path / "files"
-    session.apply({"start_run": {"bandit": "ucb", "params": "", "seed": 0, "iterations": 2}})
+def test_the_page_writes_no_file_on_the_server_its_states_go_through_the_browser(
+    live, tmp_path, monkeypatch
+):
+    """A bandit state and the plots are downloads; a state comes back as an upload: what the
+    page does leaves the server's disk as it was (a recording only with --record)."""
+    monkeypatch.chdir(tmp_path)
+    session, before = live.session, sorted(Path(tmp_path).rglob("*"))
+    session.apply({"start_run": {"bandit": "linucb", "params": "", "seed": 0, "iterations": 2}})
     end = time.monotonic() + 60
     while session.run.going and time.monotonic() < end:
         time.sleep(0.05)
-    outside = tmp_path / "outside.json"
-    outside.write_text("precious")
-    for path in (str(outside), "../outside.json"):
-        session.apply({"save_state": {"path": path, "overwrite": True}})
-        assert session.messages["context"].startswith("Refused: "), session.messages
-    assert outside.read_text() == "precious"
-    session.apply({"save_state": {"path": "a/b.json", "overwrite": False}})
-    assert session.messages["context"] == f"saved ucb's state (t = 2) to {files}/a/b.json"
-    (files / "a" / "b.json").write_text("older")
-    session.apply({"save_state": {"path": "a/b.json", "overwrite": False}})
-    assert session.messages["context"] == (
-        f"Refused: {files}/a/b.json exists: tick overwrite to replace it, or name another file"
+    for kind in ("curve", "maps", "run", "state"):
+        session.apply({f"download:{kind}": (kind, 7)})
+        assert session.messages["downloads"].startswith("sent "), session.messages
+    (client, name, content), *_ = session.outbox[-1:]
+    assert client == 7 and name == f"{session.run.spec.name}-t2.json"
+    session.apply({"load_state": (name, content)})
+    assert session.loaded.state_dict() == session.run.bandit.state_dict()
+    session.apply({"load_state": ("big.json", b" " * (50 * 2**20 + 1))})
+    assert (
+        "big.json is 52,428,801 bytes: a bandit state is at most 50 MB"
+        in (session.messages["context"])
     )
-    assert (files / "a" / "b.json").read_text() == "older"
-    session.apply({"save_state": {"path": "a/b.json", "overwrite": True}})
-    assert json.loads((files / "a" / "b.json").read_text())["t"] == 2
-    assert sorted(os.listdir(files / "a")) == ["b.json"]  # no partial file left behind
+    assert sorted(Path(tmp_path).rglob("*")) == before

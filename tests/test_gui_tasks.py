@@ -101,8 +101,6 @@ def lab_gui_three(tmp_path):
         str(LAYOUTS),
         "--port",
         str(free_ports(1)[0]),
-        "--files",
-        str(tmp_path),
     ]
     process, lines = start_lab_gui(argv)
     try:
@@ -116,7 +114,7 @@ def lab_gui_three(tmp_path):
 
 def in_process(tmp_path, tasks: tuple[str, ...], layouts: int = LAYOUTS) -> LiveGui:
     with skills.use_threads(1):
-        session = Session("oracle", layouts, max_steps=200, files=tmp_path, tasks=tasks)
+        session = Session("oracle", layouts, max_steps=200, tasks=tasks)
         session.wait_for_skills()
         return LiveGui(session, "127.0.0.1", free_ports(1)[0])
 
@@ -173,7 +171,9 @@ def test_a_bandit_run_over_three_skills_starts_advances_and_a_refusal_is_shown(
         page.wait_for_function(f"() => {SHOWN_T} >= 3", timeout=TIMEOUT_MS)
         assert live.session.run.bandit.n_skills == 3
         plot = live.page.learning_plot
-        assert len(plot.data) == 1 + 3 + 2  # t, a weight a skill, R_t, mean R
+        assert len(plot.data) == 1 + 3 + 3  # t, a weight a skill, R_t, mean R, mu*
+        best = live.session.truth.best_mean_reward(Preference("paper", 0).values(), 0.1)
+        assert plot.data[-1][0] == best == live.session.run_best
         assert plot.data[0].size >= 3
         chosen = np.array(plot.data[1:4]).T  # each iteration's weights, on the simplex
         np.testing.assert_allclose(chosen.sum(axis=1), 1.0)

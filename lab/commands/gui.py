@@ -1,7 +1,7 @@
 """`lab gui`: the live web GUI (viser), where a person composes the skills by hand and watches.
 
     lab gui [--host 127.0.0.1] [--port 8080] [--skills shipped|oracle|DIR]
-            [--tasks purple_circle,beige_square] [--record FILE.rrd] [--files recordings]
+            [--tasks purple_circle,beige_square] [--record FILE.rrd]
             [--connect [URL] | --spawn | --serve]
 
 It composes the skills of `--tasks`, two to six of the six objects' (in the order of their
@@ -22,9 +22,10 @@ in the page. Ctrl-C stops the server, the run and its recording cleanly.
 
 Only the browser that opened the printed URL may use the page: it carries a secret token, and
 the server refuses connections from other origins or hosts (`lab.gui.guard`). The page reads
-and writes bandit states only inside the `--files` directory. `--record FILE` is claimed at
-start-up (refused if it exists, unless `--force`, or if it cannot be written, or if another
-process writes it) and held while the GUI runs; later runs never overwrite a file. With
+and writes no file on the server: bandit states and plots are uploaded and downloaded through
+the browser (`lab.gui.downloads`). `--record FILE` is claimed at start-up (refused if it
+exists, unless `--force`, or if it cannot be written, or if another process writes it) and
+held while the GUI runs; later runs never overwrite a file. With
 --connect, --spawn or --serve each recorded run streams live to a Rerun viewer as well
 (`lab.record.live`).
 """
@@ -32,7 +33,6 @@ process writes it) and held while the GUI runs; later runs never overwrite a fil
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,8 +62,6 @@ class GuiSettings(LiveSettings, SkillSettings):
     FILE-2.rrd, FILE-3.rrd, ...)"""
     force: bool = False
     """let the first run overwrite an existing --record file"""
-    files: str = "recordings"
-    """the directory in which the page loads and saves bandit states (paths relative to it)"""
     seed: int = field(default=0, metadata={"range": (0, MAX_SEED)})
     """seed of the layouts and contexts the page draws"""
     threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
@@ -76,8 +74,6 @@ class GuiSettings(LiveSettings, SkillSettings):
         check_port("--port", self.port)
         if self.record and Path(self.record).suffix != ".rrd":
             raise ValueError(f"--record must name an .rrd file, got {self.record!r}")
-        if not self.files or (Path(self.files).exists() and not Path(self.files).is_dir()):
-            raise ValueError(f"--files must name a directory, got {self.files!r}")
         self.check_live()
         if self.streaming() and not self.record:
             raise ValueError(
@@ -129,7 +125,6 @@ def main(settings: GuiSettings) -> None:
                 settings.max_steps,
                 settings.seed,
                 settings.record,
-                settings.files,
                 settings.force,
                 settings.tau,
                 cache_directory(),
@@ -144,7 +139,6 @@ def main(settings: GuiSettings) -> None:
                     "so anyone who can watch the traffic can read its token and use it",
                     flush=True,
                 )
-            print(f"bandit states: loaded and saved inside {settings.files}{os.sep}", flush=True)
             print(
                 f"the oracle's truth over {settings.truth_layouts} layouts is computed in the "
                 f"background (the first time for these skills under a minute for two, longer "

@@ -30,6 +30,8 @@ class RunView:
     info: dict[str, np.ndarray]
     choice: tuple[np.ndarray, np.ndarray] | None
     """(the context it was asked about, the contextual bandit's weight for it)"""
+    layout: np.ndarray
+    """the layout of its last episode (before the first: the first's), agent then objects"""
 
 
 class BackgroundRun:
@@ -134,4 +136,5 @@ class BackgroundRun:
             estimate=None if contextual else self.bandit.best_weight(),
             info={} if contextual and x is None else self.bandit.info(x if contextual else None),
             choice=(x, self.bandit.best_weight(x)) if contextual and x is not None else None,
+            layout=self.runs.layouts[0].astype(np.int64),
         )

@@ -6,16 +6,21 @@ run also answers the Context panel."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 import bandits
-from lab.gui.background_run import BackgroundRun
 from lab.gui.fields import MAX_ITERATIONS, MAX_SEED, NumberRule
 from lab.gui.state import SessionState
 from lab.loop.preferences import Preference, preset_for
-from lab.loop.runs import derived
 from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec, parse_params
 
+if TYPE_CHECKING:
+    from lab.gui.background_run import BackgroundRun
+
+CONTEXTS_FOR_BEST = 200
 RUN_SEED = NumberRule("the run's seed", 0, MAX_SEED, whole=True)
 ITERATIONS = NumberRule("iterations", 1, MAX_ITERATIONS, whole=True)
 
@@ -36,6 +41,10 @@ class BanditPanel(SessionState):
         seed = int(RUN_SEED.read(seed, "no run is started"))
         iterations = int(ITERATIONS.read(iterations, "no run is started"))
         spec = RunSpec(bandit, parse_params(bandit, params), seed, preset_for(bandit))
+        # Imported here: a run loads Rerun (over half a second), which the page needs only now.
+        from lab.gui.background_run import BackgroundRun
+        from lab.loop.runs import derived
+
         n_skills = len(self.source.names)
         given = {**derived(spec, Preference(spec.preset, spec.seed), n_skills), **spec.params}
         try:  # as the run will make it: bad values, or too many skills for it, refused now
@@ -59,6 +68,7 @@ class BanditPanel(SessionState):
                 raise
             raise ValueError(f"cannot record to {record}: {error}") from None
         self.run, self.runs_started = run, self.runs_started + 1
+        self.run_best = self.best_return(Preference(spec.preset, spec.seed))
         if bandit in bandits.CONTEXTUAL:
             self.context_bandit, self.pref_seed = "run", spec.seed
             self.changed.add("context_controls")
@@ -66,6 +76,17 @@ class BanditPanel(SessionState):
             self.context_bandit = "loaded" if self.loaded else ""
         self._context_changed()
         self.changed.add("bandit")
+
+    def best_return(self, preference: Preference) -> float:
+        """mu*, the oracle's best expected return under `preference`; for a contextual one, its
+        mean over `CONTEXTS_FOR_BEST` contexts drawn as a run draws them."""
+        if not preference.contextual:
+            return self.truth.best_mean_reward(preference.values(), preference.step_cost)
+        rng, cost = np.random.default_rng(0), preference.step_cost
+        contexts = [preference.context(rng) for _ in range(CONTEXTS_FOR_BEST)]
+        return float(
+            np.mean([self.truth.best_mean_reward(preference.values(x), cost) for x in contexts])
+        )
 
     def next_record(self) -> Path | None:
         """Where the next run is recorded: `record` for the first (if it is new, or

@@ -1,7 +1,9 @@
 """`BanditView`: the page's Bandit mode tab (viser 1.1), its controls and what a run shows.
 
 The plot draws, over t, each skill's chosen weight (two skills: w_t, the first skill's), the
-return R_t and its running mean. Beside it, for two skills, a picture over w: HOO's tree (its
+return R_t, its running mean and mu*, the oracle's best expected return (the mean R a bandit
+that knew w* would reach). "Watch its episodes" plays the run's latest episode in Watch, at its
+w_t. Beside it, for two skills, a picture over w: HOO's tree (its
 cells of w by depth) or the arms' selection counts; for more skills, where there is no line to
 draw them on, a table: the most played arms (their weight vectors, plays and mean returns), or
 HOO's tree in numbers.
@@ -94,20 +96,22 @@ class BanditView:
         button("Pause run", "pause_run", lambda: True)
         button("Resume run", "pause_run", lambda: False)
         button("Stop run", "stop_run")
+        button("Watch its episodes", "watch_run")
         self.run_md = gui.add_markdown("No run yet: pick a bandit and press Start.")
         if len(names) == 2:
             weights = (viser.uplot.Series(label="w_t", stroke="purple"),)
-            title = "Algorithm 1: w_t, R_t, running mean"
+            title = "Algorithm 1: w_t, R_t, running mean, mu*"
         else:
             weights = tuple(
                 viser.uplot.Series(label=f"w({name})", **skill_stroke(name)) for name in names
             )
-            title = "Algorithm 1: each skill's w_t, R_t, running mean"
+            title = "Algorithm 1: each skill's w_t, R_t, running mean, mu*"
         series = (
             viser.uplot.Series(label="t"),
             *weights,
             viser.uplot.Series(label="R_t", stroke="lightgray"),
             viser.uplot.Series(label="mean R", stroke="green", width=2),
+            viser.uplot.Series(label="mu*", stroke="red", dash=(6.0, 4.0)),
         )
         self.learning_plot = gui.add_uplot(  # one point to start: uPlot never ranges empty data
             tuple(np.zeros(1) for _ in series),
@@ -135,7 +139,8 @@ class BanditView:
             t = np.arange(1, view.t + 1, dtype=np.float64)
             mean = np.cumsum(view.rewards) / t
             shown = view.weights[:, :1] if len(self.names) == 2 else view.weights
-            self.learning_plot.data = (t, *shown.T, view.rewards, mean)
+            best = np.full(view.t, session.run_best)
+            self.learning_plot.data = (t, *shown.T, view.rewards, mean, best)
         self.run_md.content = run_text(session, run)
         info = view.info
         if len(self.names) > 2:

@@ -1,17 +1,13 @@
 """The Context panel's part of the session: a context x (drawn, a preset, or its leading
 coordinates typed in), the hidden function's seed, and a contextual bandit's weight for x
-(from the run in Bandit mode or a saved state, over as many skills as the page composes)
-beside the oracle's w*(x).
-
-The page reads and writes bandit states only inside the session's `files` directory (`lab gui
---files`), by paths relative to it (`inside`), and replaces an existing file only when asked."""
+(from the run in Bandit mode or a state uploaded through the browser, over as many skills as
+the page composes) beside the oracle's w*(x). The page reads and writes no file on the server:
+a state comes as an upload and goes as a download (`lab.gui.downloads`)."""
 
 from __future__ import annotations
 
 import json
-import os
 import re
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,6 +24,7 @@ CONTEXT_PRESETS = {
     "high: all 5": CONTEXT_HIGH,
 }
 SEED = NumberRule("the hidden seed", 0, MAX_SEED, whole=True)
+MAX_UPLOAD_BYTES = 50 * 2**20
 LEADING = 5
 """How many leading coordinates of the context the page edits."""
 
@@ -46,47 +43,19 @@ def parse_numbers(text: str, what: str, count: range, low: float, high: float) -
     return numbers
 
 
-def inside(folder: Path, text: str) -> Path:
-    """The file that `text`, a path relative to `folder`, names there (resolved); ValueError,
-    naming `folder`, if it is empty, absolute, or leads outside by `..` or a symlink."""
-    where = f"{folder}/ (lab gui --files)"
-    if not text.strip():
-        raise ValueError(f"name a file inside {where}, by a path relative to it")
-    if Path(text).is_absolute():
-        raise ValueError(
-            f"{text!r} is an absolute path: the page reads and writes files only inside "
-            f"{where}, by paths relative to it"
-        )
-    root = folder.resolve()
-    path = (root / text).resolve()
-    if path == root or not path.is_relative_to(root):
-        raise ValueError(
-            f"{text!r} leads outside {where}: the page reads and writes files only inside it"
-        )
-    return path
-
-
-def checkpointed_bandit(checkpoint: dict[str, Any], file: str, name: str) -> dict[str, Any]:
-    """The bandit state of run `name` (or of the first contextual run) in a sweep's checkpoint."""
+def checkpointed_bandit(checkpoint: dict[str, Any], file: str) -> tuple[str, dict[str, Any]]:
+    """The name and bandit state of the first contextual run in a sweep's checkpoint."""
     listed = checkpoint["runs"]
     if not isinstance(listed, list) or not all(
         isinstance(run, dict) and isinstance(run.get("name"), str) and "bandit" in run
         for run in listed
     ):
         raise ValueError(f"{file} is not a sweep checkpoint: its runs are not runs with a bandit")
-    runs = {run["name"]: run["bandit"] for run in listed}
-    if name:
-        if name not in runs:
-            raise ValueError(f"{file} has no run {name!r}; it has {', '.join(runs)}")
-        return runs[name]
-    contextual = [
-        state
-        for state in runs.values()
-        if isinstance(state, dict) and state.get("name") in bandits.CONTEXTUAL
-    ]
-    if not contextual:
-        raise ValueError(f"{file} holds no contextual run ({', '.join(bandits.CONTEXTUAL)})")
-    return contextual[0]
+    for run in listed:
+        state = run["bandit"]
+        if isinstance(state, dict) and state.get("name") in bandits.CONTEXTUAL:
+            return run["name"], state
+    raise ValueError(f"{file} holds no contextual run ({', '.join(bandits.CONTEXTUAL)})")
 
 
 class ContextPanel(SessionState):
@@ -125,62 +94,43 @@ class ContextPanel(SessionState):
         preference = Preference("paper-contextual", self.pref_seed)
         return self.truth.best(preference.values(self.context), preference.step_cost)
 
-    def load_state(self, path: str) -> None:
-        """A contextual bandit from its `state_dict()` saved as JSON, or from a run's checkpoint,
-        in `files` (`path` is relative to it).
-
-        A checkpoint of `lab sweep` (`checkpoints/<group>.json`) holds many runs: `PATH#RUN`
-        picks the run named RUN, and `PATH` alone its first contextual run.
-        """
-        file, _, name = path.partition("#")
-        found = inside(self.files, file)
-        if not found.is_file():
-            raise ValueError(f"no file {file!r} in {self.files}/ (paths are relative to it)")
+    def load_state(self, upload: tuple[str, bytes]) -> str:
+        """A contextual bandit from a file the page uploaded (`(name, content)`): its
+        `state_dict()` as JSON (the page's download of a run's state), or a checkpoint of `lab
+        sweep` (`checkpoints/<group>.json`: its first contextual run)."""
+        file, content = upload
+        if len(content) > MAX_UPLOAD_BYTES:
+            raise ValueError(f"{file} is {len(content):,} bytes: a bandit state is at most 50 MB")
         try:
-            state = json.loads(found.read_text())
+            state = json.loads(content)
         except (json.JSONDecodeError, UnicodeDecodeError) as error:
             raise ValueError(f"{file} is not JSON: {error}") from None
+        run = ""
         if isinstance(state, dict) and "runs" in state:
-            state = checkpointed_bandit(state, file, name)
-        elif name:
-            raise ValueError(f"{file} holds one bandit, not runs: drop #{name}")
-        bandit = bandits.from_state_dict(state)
+            run, state = checkpointed_bandit(state, file)
+        try:
+            bandit = bandits.from_state_dict(state)
+        except ValueError as error:  # its own words, naming what is wrong
+            raise ValueError(f"{file}: {error}") from None
+        except Exception as error:  # whatever else a wrong file makes it raise
+            raise ValueError(f"{file} is not a bandit's state: {error!r}") from None
         if not bandit.takes_context or bandit.context_dim != CONTEXT_DIM:
             raise ValueError(
-                f"{path} holds a {bandit.name} bandit; the context panel needs a contextual one "
+                f"{file} holds a {bandit.name} bandit; the context panel needs a contextual one "
                 f"({', '.join(bandits.CONTEXTUAL)}) over {CONTEXT_DIM}-dim contexts"
             )
         if bandit.n_skills != len(self.source.names):
             raise ValueError(
-                f"{path} holds a bandit over {bandit.n_skills} skills; the page composes "
+                f"{file} holds a bandit over {bandit.n_skills} skills; the page composes "
                 f"{len(self.source.names)} ({', '.join(self.source.names)})"
             )
         self.loaded, self.context_bandit = bandit, "loaded"
         self.pref_seed = bandit.seed  # a run's hidden function is seeded like its bandit
         self.changed.add("context_controls")
         self._context_changed()
-
-    def save_state(self, path: str, overwrite: bool = False) -> str:
-        """The last bandit run's `state_dict()` as JSON, at `path` in `files` (load it back in
-        the context panel); an existing file is replaced only if `overwrite` says so."""
-        if self.run is None:
-            raise ValueError("no bandit run to save: start one in Bandit mode")
-        target = inside(self.files, path)
-        shown = self.files / target.relative_to(self.files.resolve())
-        if target.exists() and not overwrite:
-            raise ValueError(f"{shown} exists: tick overwrite to replace it, or name another file")
-        with self.run.lock:
-            state = self.run.bandit.state_dict()
-        target.parent.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(state)
-        if overwrite:  # whole or not at all: written beside it, then renamed over it
-            partial = target.with_name(f".{target.name}.{os.getpid()}.partial")
-            partial.write_text(text)
-            os.replace(partial, target)
-        else:
-            with open(target, "x") as new:  # refused if it appeared meanwhile
-                new.write(text)
-        return f"saved {self.run.spec.bandit}'s state (t = {state['t']}) to {shown}"
+        return f"loaded {bandit.name} (t = {bandit.t}) from {file}" + (
+            f", run {run}" if run else ""
+        )
 
     def apply_bandit_weight(self) -> None:
         """The contextual bandit's weight for x, onto the manual weights."""

@@ -35,6 +35,7 @@ from lab.env.game import OBJECTS
 from lab.gui import pictures
 from lab.gui.bandit_view import BanditView
 from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
+from lab.gui.downloads import KINDS
 from lab.gui.fields import number_text
 from lab.gui.guard import Guard, guarded_viser_server
 from lab.gui.mailbox import Mailbox
@@ -42,7 +43,14 @@ from lab.gui.pictures import Board, maps_caption, maps_picture
 from lab.gui.preferences_panel import PREFERENCE_PRESETS
 from lab.gui.session import Session
 from lab.gui.state import ALL_PARTS
-from lab.gui.texts import context_text, oracle_text, skills_text, status_text, weights_text
+from lab.gui.texts import (
+    HELP,
+    context_text,
+    oracle_text,
+    skills_text,
+    status_text,
+    weights_text,
+)
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
 from lab.loop.truth import GRID
 
@@ -131,10 +139,13 @@ class Page:
         if len(self.names) >= WIDE_FROM:
             gui.main_panel.set_width(440)
         self._message_mds: dict[str, Any] = {}
+        with gui.add_folder("Help", expand_by_default=False):
+            gui.add_markdown(HELP)
         self._skills_controls(session)
         self._weights_controls(session)
         self._preferences_controls(session)
         self._context_controls(session)
+        self._downloads_controls()
         panel = gui.add_panel()
         with panel.add_tab("Watch"):
             self._watch_controls(session)
@@ -145,7 +156,7 @@ class Page:
         panel.dock_right()
         panel.set_width(420 if len(self.names) >= WIDE_FROM else 340)
         self.board = Board(self.server)
-        self._board_at, self._board_floor, self._board_due = 0.0, False, False
+        self._board_at, self._board_changes = 0.0, set()
         session.changed |= ALL_PARTS  # a new page shows all of it
         self.show(session)
 
@@ -266,25 +277,29 @@ class Page:
             self._button(f"Set x[0:{LEADING}]", "leading", lambda: self.leading_input.value)
             self.context_md = gui.add_markdown("")
             self._button("Apply the bandit's weight", "apply_bandit_weight")
-            self.state_path_input = gui.add_text(
-                "bandit state", "gui-bandit.json", hint=f"a file inside {session.files}/"
+            upload = gui.add_upload_button(
+                "Upload a bandit state",
+                mime_type="application/json",
+                hint="a contextual bandit's state (Downloads: the bandit's state) or a sweep's "
+                "checkpoint",
             )
-            self._button("Load state", "load_state", lambda: self.state_path_input.value)
-            self._button("Save state", "save_state", self._save_request)
-            self.overwrite_checkbox = gui.add_checkbox(
-                "overwrite", False, hint="let Save state replace an existing file, once"
+            upload.on_upload(
+                lambda _: self.mailbox.put("load_state", (upload.value.name, upload.value.content))
             )
             self._message("context")
 
-    def _save_request(self) -> dict[str, Any]:
-        """Save state's request: the path, and whether it may replace a file (asked once:
-        the box clears itself)."""
-        request = {
-            "path": self.state_path_input.value,
-            "overwrite": self.overwrite_checkbox.value,
-        }
-        self.overwrite_checkbox.value = False
-        return request
+    def _downloads_controls(self) -> None:
+        """A button per download (`lab.gui.downloads`), sent to the browser that pressed it."""
+        gui = self.server.gui
+        with gui.add_folder("Downloads"):
+            for kind, words in KINDS.items():
+                button = gui.add_button(words, icon=viser.Icon.DOWNLOAD)
+                button.on_click(
+                    lambda event, kind=kind: self.mailbox.put(
+                        f"download:{kind}", (kind, event.client_id)
+                    )
+                )
+            self._message("downloads")
 
     def _watch_controls(self, session: Session) -> None:
         gui = self.server.gui
@@ -330,8 +345,7 @@ class Page:
                 self.frame_image.image = session.obs[0]
             if changed & {"frame", "maps", "layout"}:
                 self.maps_image.image = maps_picture(session)
-                self._board_due = True
-                self._board_floor |= bool(changed & {"maps", "layout"})
+            self._board_changes |= changed & {"frame", "maps", "layout"}
             if changed & {"frame", "status", "weights"}:
                 self.status_md.content = status_text(session)
             if "skills" in changed:
@@ -346,6 +360,7 @@ class Page:
             if changed & {"context", "curve"}:
                 self.context_md.content = context_text(session)
             self._show_controls(session, changed)
+            self._send_downloads(session)
             if "messages" in changed:
                 for section, markdown in self._message_mds.items():
                     said = session.section_message(section).split("\n\n")
@@ -361,18 +376,31 @@ class Page:
                     self.bandit.show(session)
         self._show_board(session)
 
+    def _send_downloads(self, session: Session) -> None:
+        """What `session.outbox` holds, each to the browser that asked for it (if still here)."""
+        clients = self.server.get_clients() if session.outbox else {}
+        for client_id, name, content in session.outbox:
+            if client_id in clients:
+                clients[client_id].send_file_download(name, content, save_immediately=True)
+        session.outbox.clear()
+
     def _show_board(self, session: Session) -> None:
-        """The 3-D board, at `session.board_rate` while playing, and sent on its own: a browser
-        applies a batch that touches the scene with its next 3-D render only (slow where WebGL
-        runs in software, and 2-D updates behind it wait), while 2-D batches apply at once."""
+        """The 3-D board: a new layout (a new episode) at once, the agent's steps at
+        `session.board_rate` while playing (0: neither while playing), everything at once when
+        paused. Sent on its own: a browser applies a batch that touches the scene with its next
+        3-D render only (slow where WebGL runs in software, and 2-D updates behind it wait),
+        while 2-D batches apply at once."""
+        changes = self._board_changes
         rate = session.board_rate if session.playing else float("inf")
-        if not self._board_due or rate == 0 or time.monotonic() - self._board_at < 1 / rate:
+        if not changes or rate == 0:
+            return
+        if "layout" not in changes and time.monotonic() - self._board_at < 1 / rate:
             return
         self.server.flush()
         with self.server.atomic():
-            self.board.show(session, self._board_floor)
+            self.board.show(session, floor=bool(changes & {"maps", "layout"}))
         self.server.flush()
-        self._board_at, self._board_floor, self._board_due = time.monotonic(), False, False
+        self._board_at, self._board_changes = time.monotonic(), set()
 
     def _show_controls(self, session: Session, changed: set[str]) -> None:
         """The controls whose values the session set itself (see `SessionState`)."""
@@ -400,6 +428,8 @@ class Page:
             self.layout_input.value = " ".join(str(cell) for cell in session.layout)
         if "skills" in changed:
             self.skills_input.value = session.skills_spec
+        if "at_end" in changed:
+            self.at_end_dropdown.value = session.at_end
 
     def stop(self) -> None:
         """Stop the server (every tab loses its connection)."""

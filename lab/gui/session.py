@@ -24,6 +24,7 @@ from lab.env.collect import check_max_steps
 from lab.env.vector import CollectVectorEnv
 from lab.gui.bandit_panel import BanditPanel
 from lab.gui.context_panel import ContextPanel
+from lab.gui.downloads import KINDS, MAKERS
 from lab.gui.preferences_panel import PreferencesPanel
 from lab.gui.skills_panel import SkillsPanel
 from lab.gui.state import ALL_PARTS, MESSAGE_SECONDS, SET_BY_SESSION, TYPED
@@ -49,7 +50,6 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         max_steps: int = 1000,
         seed: int = 0,
         record: str | Path = "",
-        files: str | Path = "recordings",
         overwrite_record: bool = False,
         skills_tau: float | None = None,
         cache: Path | None = None,
@@ -63,9 +63,9 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.record = Path(record) if record else None
         self.overwrite_record = overwrite_record
         self.stream_to = stream_to
-        self.files = Path(files)
         self.rng = np.random.default_rng(seed)
         self.changed, self.messages, self.refusals, self._said_at = set(), {}, {}, {}
+        self.outbox = []
         # Skills: the truth about them computed in the background (the page shows its progress)
         self.skills_spec, self.tasks = skills_spec, tuple(tasks)
         self.source, self.truth = load_source(skills_spec, skills_tau, self.tasks), None
@@ -84,7 +84,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.context = Preference("paper-contextual", 0).context(self.rng)
         self.loaded, self.context_bandit, self.bandit_weight = None, "", None
         # Bandit mode
-        self.run, self.runs_started, self._seen_view = None, 0, None
+        self.run, self.runs_started, self._seen_view, self.run_best = None, 0, None, np.nan
         # Watch
         self.env = CollectVectorEnv(1, max_steps=max_steps, autoreset_mode=AutoresetMode.DISABLED)
         self.playing, self.speed, self.at_end = False, 10.0, AT_END[0]
@@ -173,7 +173,7 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
             "leading": ("context", self.set_leading),
             "apply_bandit_weight": ("context", lambda _: self.apply_bandit_weight()),
             "load_state": ("context", self.load_state),
-            "save_state": ("context", lambda request: self.save_state(**request)),
+            **{f"download:{kind}": ("downloads", self.request_download) for kind in KINDS},
             "layout": ("watch", self.set_layout),
             "new_layout": ("watch", lambda _: self.new_layout()),
             "restart": ("watch", lambda _: self.restart()),
@@ -185,7 +185,16 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
             "start_run": ("bandit", lambda request: self.start_run(**request)),
             "pause_run": ("bandit", self.pause_run),
             "stop_run": ("bandit", lambda _: self.stop_run()),
+            "watch_run": ("bandit", lambda _: self.watch_run()),
         }
+
+    def request_download(self, request: tuple[str, int]) -> str:
+        """Make download `kind` (`lab.gui.downloads.KINDS`) for the browser `client` that asked
+        (the page sends what `outbox` holds)."""
+        kind, client = request
+        name, content = MAKERS[kind](self)
+        self.outbox.append((client, name, content))
+        return f"sent {name} ({len(content):,} bytes) to your browser"
 
     def poll(self) -> None:
         """Take in what the background threads finished (loaded skills, a run's iterations),

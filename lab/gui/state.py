@@ -17,17 +17,21 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 import bandits
 from lab.env.vector import CollectVectorEnv
-from lab.gui.background_run import BackgroundRun, RunView
 from lab.loop.sources import SkillSource
 from lab.loop.truth import BestWeights, Truth
 
+if TYPE_CHECKING:  # a run's module loads Rerun, which the page needs only once a run starts
+    from lab.gui.background_run import BackgroundRun, RunView
+
 ALL_PARTS = {"skills", "weights", "curve", "context", "layout", "frame", "maps", "status"}
 ALL_PARTS |= {"messages", "sliders", "w_field", "tau_field", "prefs", "context_controls", "bandit"}
+ALL_PARTS |= {"at_end"}
 """Every part of the page `changed` can name (a new page shows them all)."""
 TYPED = {"tau", "w_typed", "value", "step_cost", "pref_seed"}
 """The requests of typed fields (their text, read by `lab.gui.fields`): a refusal stays beside
@@ -52,7 +56,7 @@ class SessionState:
     curve, context, layout, frame, maps, status, bandit, messages, and the controls whose
     values the session set itself: sliders (the weight sliders), w_field (two skills' typed
     w), tau_field, prefs (preset, values, step cost), preset (the preset alone),
-    context_controls (seed, leading coordinates). A person's accepted edit is never echoed
+    context_controls (seed, leading coordinates), at_end. A person's accepted edit is never echoed
     back into its control (while a slider is dragged or a number typed, the echo would be older
     than the control); a refused typed value stays in its field, beside its refusal.
     """
@@ -85,8 +89,8 @@ class SessionState:
     FILE-3.rrd, ...), or nowhere"""
     overwrite_record: bool
     """whether the first run may replace an existing `record` (`lab gui --force`)"""
-    files: Path
-    """the one directory whose files the page reads and writes (bandit states; `--files`)"""
+    outbox: list[tuple[int, str, bytes]]
+    """downloads made for the browsers that asked: (client id, file name, content)"""
 
     # Skills (skills_panel.py)
     skills_spec: str
@@ -157,5 +161,8 @@ class SessionState:
     # Bandit mode (bandit_panel.py)
     run: BackgroundRun | None
     """the last run started in the page"""
+    run_best: float
+    """the oracle's best expected return mu* for the last run's preset (contextual: its mean
+    over contexts)"""
     runs_started: int
     _seen_view: RunView | None

@@ -28,6 +28,35 @@ if TYPE_CHECKING:
 
 TOP = 5
 """Grid weights the table of the best shows (three or more skills)."""
+HELP = """\
+**Eq. 9** composes the skills' soft Q-functions with weights w (w_i >= 0, summing to 1):
+Q_w(s, a) = tau log sum_i w_i exp(Q_i(s, a) / tau), a soft maximum of the skills' values,
+each shifted by tau log w_i; the agent acts greedily on Q_w. No new learning: only w changes.
+
+- **w**: how much each skill counts. Two skills: w is the first's weight, the second gets
+  1 - w (drag the slider or type w). More: a slider each, put on the simplex.
+- **tau**: the composition's temperature. A weight moves Q by tau log w only, so at a small
+  tau (the skills' 0.05) w matters only where the skills' values nearly tie.
+- **The oracle**: the exact expected return mu(w) of the composed greedy agent, every weight
+  of the grid played on the same fixed random layouts (their number is in Skills), under the
+  preference's object values and step cost.
+- **mu(w)** (Preferences, two skills): the blue curve; **w\\*** (red) is the middle of the
+  weights within a standard error of the best (the orange interval); the black point is your
+  w. Contextual presets: mu and w\\*(x) follow the context x.
+- **Value maps** (Watch): max_a Q(s, a) with the agent on each free cell, the composed map
+  first, then each skill's, on one colour scale (blue lowest, yellow highest: the caption
+  gives both ends); the walls black, the agent's cell outlined. The 3-D board's floor shows
+  the composed map.
+- **Bandit mode**: Algorithm 1. Each iteration the bandit picks w_t, one episode is played on
+  Q_(w_t), and its return R_t updates the bandit; the plot shows w_t, R_t, their running mean
+  and mu\\* (dashed), the best a bandit that knew w\\* would average. "Watch its episodes"
+  replays the run's latest episode in Watch.
+- **Typed numbers** are used exactly as typed, or refused with a message beside the field
+  (the value in use stays). **Downloads** go to your browser, and a state comes back by upload:
+  the page writes no file on the server.
+"""
+"""The Help panel: what Eq. 9 does, what w, tau, the oracle and mu(w) mean, how to read the
+value maps and the bandit's plot."""
 
 
 def skills_text(session: Session) -> str:

@@ -15,8 +15,10 @@ import numpy as np
 from lab.env.game import OBJECTS, check_layout, random_layout
 from lab.gui.state import SessionState
 
-AT_END = ("new layout", "same layout", "pause")
-"""What the agent does when an episode ends, while playing."""
+FOLLOW_RUN = "the run's latest episode"
+AT_END = ("new layout", "same layout", "pause", FOLLOW_RUN)
+"""What the agent does when an episode ends, while playing (`FOLLOW_RUN`: play the bandit run's
+latest episode, its layout at its w_t)."""
 MAX_SPEED = 30
 """The agent's fastest pace, in steps/s."""
 MAX_BOARD_RATE = 30
@@ -75,8 +77,26 @@ class WatchPanel(SessionState):
             self.changed.add("status")
         elif self.at_end == "new layout":
             self.new_layout()
+        elif self.at_end == FOLLOW_RUN:
+            self.watch_run()
         else:
             self.restart()
+
+    def watch_run(self) -> str:
+        """Play the bandit run's latest episode: its layout at the weights w_t it chose (the
+        greedy agent then plays the very episode the run played); at each episode's end, the
+        run's latest again."""
+        run = self.run
+        if run is None or not run.view.t:
+            self.playing = False
+            self.changed.add("status")
+            raise ValueError("no run's episode to watch: start a run in Bandit mode")
+        view = run.view
+        self.raw_weights = view.weights[-1].copy()
+        self.at_end, self.playing = FOLLOW_RUN, True
+        self.changed |= {"sliders", "w_field", "at_end"}
+        self._start(view.layout)
+        return f"watching the run's episode t = {view.t} ({self.weight_text()}) in Watch"
 
     def step(self) -> None:
         """The composed agent's greedy action (the rule at the current weights and tau)."""

@@ -85,6 +85,9 @@ class Runs:
             len(specs), max_steps=max_steps, copy=False, autoreset_mode=AutoresetMode.DISABLED
         )
         self.obs, _ = self.env.reset(seed=[s.seed for s in specs])
+        self.layouts = self.env.state
+        """the layouts [runs, 7] of the episodes the last iteration played (the next one's,
+        before the first): agent, then objects"""
         self.t = 0
         self.rewards: list[list[float]] = [[] for _ in specs]
         self.regret = np.zeros(len(specs))
@@ -155,6 +158,7 @@ class Runs:
         self.last_weights = weights
         if self.t > 0:
             self.obs, _ = self.env.reset(options={"reset_mask": np.ones(n, dtype=bool)})
+            self.layouts = self.env.state
         recorded = [i for i, r in enumerate(self.recordings) if r and self.frames(self.t)]
         for r in self.recordings:
             if r:
