@@ -6,6 +6,7 @@ Each browser test saves a screenshot of the page as it ended, pass or fail, to
 measures time; `benchmarks/gui_speed.py` does. Who may connect is tests/test_gui_security.py's.
 """
 
+import io
 import json
 import re
 import signal
@@ -572,3 +573,47 @@ def test_watch_its_episodes_replays_the_runs_latest_episode(live, page):
     slide(page, "speed (steps/s)", "End")
     expect(page.get_by_text(re.compile(r"last episode \d+: "))).to_be_visible()  # to its end
     assert session.last_episode.endswith(f"return {view.rewards[-1]:.2f}"), session.last_episode
+
+
+def test_on_a_1280x720_screen_the_watch_controls_are_in_view(browser, live):
+    page = browser.new_context(viewport={"width": 1280, "height": 720}).new_page()
+    page.goto(live.url)
+    try:
+        expect(page.get_by_text("no episode finished yet")).to_be_visible(timeout=TIMEOUT_MS)
+        SCREENSHOTS.mkdir(exist_ok=True)
+        page.screenshot(path=SCREENSHOTS / "watch-1280x720.png")
+        for name in ("Play", "Pause", "Step", "Restart", "New layout"):
+            box = page.get_by_role("button", name=name, exact=True).bounding_box()
+            assert box and box["y"] + box["height"] <= 720, (name, box)
+        box = control(page, "speed (steps/s)").bounding_box()
+        assert box and box["y"] + box["height"] <= 720, box
+    finally:
+        page.context.close()
+
+
+def test_the_mu_plots_top_tick_label_is_drawn_whole(page):
+    """uPlot draws its tick labels on a canvas: a clipped top label leaves its ink on the
+    canvas's first rows, left of the plot."""
+    plot = page.locator(".uplot").filter(has_text="mu(w)").first
+    expect(plot).to_be_visible()
+    page.wait_for_timeout(500)
+    canvas = plot.locator("canvas").first
+    shot = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("L"))
+    assert shot[:3, :60].min() > 200, "ink at the top edge: the top tick label is cut"
+    assert (shot[:40, :60] < 128).any(), "no top tick label at all"
+
+
+def test_a_new_tab_is_not_greeted_by_old_news(browser, live, monkeypatch):
+    """A refusal is said where it happened, for a while; a tab opened later does not get it."""
+    monkeypatch.setattr("lab.gui.session.MESSAGE_SECONDS", 1.0)
+    first = open_page(browser, live.url)
+    try:
+        enter(first, "layout", "0 1 2 3 4 5 6", "Set layout")
+        shows(first, "Refused: layout [0, 1, 2, 3, 4, 5, 6] puts something on a wall")
+        expect(first.get_by_text("Refused: layout")).to_have_count(0, timeout=TIMEOUT_MS)
+        later = open_page(browser, live.url)
+        later.wait_for_timeout(500)
+        expect(later.get_by_text(re.compile("Refused: "))).to_have_count(0)
+        later.context.close()
+    finally:
+        first.context.close()

@@ -302,20 +302,20 @@ class Page:
             self._message("downloads")
 
     def _watch_controls(self, session: Session) -> None:
+        """The controls first (in view on a 1280x720 screen), then the frame and the maps."""
         gui = self.server.gui
+        actions = gui.add_button_group("", ("Play", "Pause", "Step", "Restart", "New layout"))
+        actions.on_click(lambda event: self._watch_action(event.target.value))
+        self.speed_slider = gui.add_slider("speed (steps/s)", 1, MAX_SPEED, 1, int(session.speed))
+        self._edit(self.speed_slider, "speed")
+        self.status_md = gui.add_markdown("")
         self.frame_image = gui.add_image(session.obs[0], label="frame", format="png")
         self.maps_image = gui.add_image(
             maps_picture(session), label=maps_caption(self.names), format="png"
         )
-        self.status_md = gui.add_markdown("")
-        self._button("Play", "play", lambda: True)
-        self._button("Pause", "play", lambda: False)
-        step = gui.add_button("Step")
-        step.on_click(lambda _: self.mailbox.bump("step"))
-        self._button("New layout", "new_layout")
-        self._button("Restart", "restart")
-        self.speed_slider = gui.add_slider("speed (steps/s)", 1, MAX_SPEED, 1, int(session.speed))
-        self._edit(self.speed_slider, "speed")
+        self.scale_image = gui.add_image(
+            pictures.colour_bar(), label=pictures.colour_bar_caption(session), format="png"
+        )
         self.board_rate_slider = gui.add_slider(
             "3-D board (updates/s)",
             0,
@@ -335,6 +335,15 @@ class Page:
         self._button("Set layout", "layout", lambda: self.layout_input.value)
         self._message("watch")
 
+    def _watch_action(self, action: str) -> None:
+        """A press of one of Watch's buttons (Step counts every press)."""
+        if action == "Step":
+            self.mailbox.bump("step")
+        elif action in ("Play", "Pause"):
+            self.mailbox.put("play", action == "Play")
+        else:
+            self.mailbox.put({"Restart": "restart", "New layout": "new_layout"}[action])
+
     # -- showing -----------------------------------------------------------------------------
 
     def show(self, session: Session) -> None:
@@ -345,6 +354,8 @@ class Page:
                 self.frame_image.image = session.obs[0]
             if changed & {"frame", "maps", "layout"}:
                 self.maps_image.image = maps_picture(session)
+            if changed & {"maps", "layout"}:  # the scale's ends move with the maps only
+                self.scale_image.label = pictures.colour_bar_caption(session)
             self._board_changes |= changed & {"frame", "maps", "layout"}
             if changed & {"frame", "status", "weights"}:
                 self.status_md.content = status_text(session)

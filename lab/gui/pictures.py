@@ -39,7 +39,7 @@ def maps_picture(session: Session) -> np.ndarray:
     """The composed and per-skill value maps max_a Q in rows of `MAPS_A_ROW`, left to right, on
     one colour scale, the agent's cell outlined."""
     maps = [session.composed.max(axis=-1), *session.maps.max(axis=-1)]
-    low, high = min(float(m.min()) for m in maps), max(float(m.max()) for m in maps)
+    low, high = maps_range(session)
     row, col = divmod(session.agent, SIZE)
     tiles = []
     for values in maps:
@@ -59,6 +59,23 @@ def maps_picture(session: Session) -> np.ndarray:
         parts = [p for tile in tiles[start : start + across] for p in (tile, gap)][:-1]
         rows += [np.concatenate(parts, axis=1), np.full((GAP, rows_width(across, side), 3), 255)]
     return np.concatenate(rows[:-1], axis=0).astype(np.uint8)
+
+
+def maps_range(session: Session) -> tuple[float, float]:
+    """The value maps' one colour scale: the lowest and highest max_a Q of them all."""
+    maps = [session.composed.max(axis=-1), *session.maps.max(axis=-1)]
+    return min(float(m.min()) for m in maps), max(float(m.max()) for m in maps)
+
+
+def colour_bar(width: int = 256, height: int = 8) -> np.ndarray:
+    """The value pictures' colour scale as an image: lowest (left, blue) to highest (yellow)."""
+    return np.repeat(shade(np.linspace(0.0, 1.0, width))[None], height, axis=0).astype(np.uint8)
+
+
+def colour_bar_caption(session: Session) -> str:
+    """What the value maps' colour bar spans."""
+    low, high = maps_range(session)
+    return f"colour scale of the maps: max_a Q from {low:.3f} (blue) to {high:.3f} (yellow)"
 
 
 def rows_width(across: int, side: int) -> int:

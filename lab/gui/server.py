@@ -65,7 +65,9 @@ class LiveGui:
             now = time.monotonic()
             if session.playing and now >= due:
                 guarded(session, "watch", "a step of the agent", session.tick)
-                due = max(due + 1.0 / session.speed, now)
+                due += 1.0 / session.speed  # a late step is caught up, a backlog dropped
+                if now - due > 1.0 / session.speed:
+                    due = now
             elif not session.playing:
                 due = now
             try:
