@@ -8,15 +8,20 @@ the one server-side state, so several tabs stay consistent and a browser that re
 the page as it is now. Control handles are named for what they are (`tau_input`,
 `preset_dropdown`, `frame_image`, ...), apart from the session values they show.
 
-Left: Skills; Manual weights (two skills: one slider, the first skill's weight w, the second
-getting 1 - w; more: a slider per skill, normalised onto the simplex); Preferences (two skills:
-the oracle's mu(w) plotted, w* with its interval; more: mu at the weights, w* and the grid's best
-weights in a table; the words are `lab.gui.texts`'); Context. Right: Watch (the frame, scaled up
-by the browser pixel for pixel; the composed and per-skill value maps max_a Q(s, a) of the
-layout, the agent's cell outlined; the action, step count, return) and Bandit mode
-(`lab.gui.bandit_view`). Centre: the board in 3-D, the composed values on its floor; it follows
-the agent a few times a second while playing (each update of the scene costs the browser a 3-D
-render, dear where WebGL runs in software), at once when paused.
+Left: Help; Skills; Manual weights (two skills: one slider, the first skill's weight w, the
+second getting 1 - w, and w typed; more: a slider per skill, normalised onto the simplex; tau
+typed); Preferences (two skills: the oracle's mu(w) plotted, w*, its interval and the manual w
+marked; more: mu at the weights, w* and the grid's best weights in a table; the words are
+`lab.gui.texts`'); Context (a state uploaded); Downloads. Right: Watch (its buttons and speed
+first; the frame, scaled up by the browser pixel for pixel; the composed and per-skill value
+maps max_a Q(s, a) of the layout, the agent's cell outlined, and their colour bar; the action,
+step count, return) and Bandit mode (`lab.gui.bandit_view`). Centre: the board in 3-D, the
+composed values on its floor; while playing it follows the agent's steps a few times a second
+(each update of the scene costs the browser a 3-D render, dear where WebGL runs in software)
+and a new layout at once; everything at once when paused.
+
+Every typed number is a text field whose text goes to the session as typed
+(`lab.gui.fields`): the session shows back the value in use, or a refusal beside the field.
 """
 
 from __future__ import annotations

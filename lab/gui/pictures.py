@@ -21,8 +21,9 @@ GAP = 4
 """Pixels between the value maps."""
 MAPS_A_ROW = 4
 """Value maps side by side (the composed one, then a skill's each); more go on the next row."""
-FLOOR_SCALE = 4
-"""The 3-D floor's image is the value map enlarged this many times (sharper in the scene)."""
+FLOOR_SCALE = 2
+"""The 3-D floor's image is the value map enlarged this many times (sharper in the scene; 4
+would cost 8 ms of PNG encoding an update, against 0.8 ms)."""
 WALL_HEIGHT = 0.8
 """The 3-D walls' height (a cell is 1 x 1)."""
 AGENT_RADIUS = 0.3

@@ -128,7 +128,7 @@ class WatchPanel(SessionState):
         self.layout = np.asarray(layout, dtype=np.int64)
         self.obs, _ = self.env.reset(options={"layout": self.layout})
         self.steps, self.ret, self.action, self.over, self.collected = 0, 0.0, None, False, -1
-        self.maps = self.source.maps(self.layout[None])[:, 0]  # [n_skills, 58, 5]
+        self.maps = self.source.maps_to_show(self.layout[None])[:, 0]  # [n_skills, 58, 5]
         self.changed |= {"layout", "frame"}
         self._look()
         self._decide()
