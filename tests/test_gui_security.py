@@ -28,6 +28,7 @@ from websockets.sync.client import connect
 from websockets.typing import Subprotocol
 
 import skills
+from lab.gui.downloads import MAKERS
 from lab.gui.guard import Guard, cookie_name, split_host
 from lab.gui.server import LiveGui
 from lab.gui.session import Session
@@ -259,11 +260,9 @@ def test_the_page_writes_no_file_on_the_server_its_states_go_through_the_browser
     end = time.monotonic() + 60
     while session.run.going and time.monotonic() < end:
         time.sleep(0.05)
-    for kind in ("curve", "maps", "run", "state"):
-        session.apply({f"download:{kind}": (kind, 7)})
-        assert session.messages["downloads"].startswith("sent "), session.messages
-    (client, name, content), *_ = session.outbox[-1:]
-    assert client == 7 and name == f"{session.run.spec.name}-t2.json"
+    made = {kind: make(session) for kind, make in MAKERS.items()}  # as the page sends them
+    name, content = made["state"]
+    assert name == f"{session.run.spec.name}-t2.json"
     session.apply({"load_state": (name, content)})
     assert session.loaded.state_dict() == session.run.bandit.state_dict()
     session.apply({"load_state": ("big.json", b" " * (50 * 2**20 + 1))})

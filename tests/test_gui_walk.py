@@ -62,7 +62,7 @@ from lab.loop.preferences import Preference
 
 __all__ = ["browser"]  # the browser fixture, shared with test_gui
 
-SEEDS = (17, 2026)
+SEEDS = (17, 2026, 4)
 ACTIONS = 130
 """Actions a walk takes."""
 SETTLE_S = 0.06

@@ -28,7 +28,7 @@ from lab.loop.specs import params_text, tunable, vector_text
 if TYPE_CHECKING:
     from lab.gui.session import Session
 
-HOO_LABEL = "HOO tree: cells of w by depth, shaded by mean (grey: unplayed)"
+HOO_LABEL = "HOO tree: cells of w by depth, shaded by their mean R"
 TOP_ARMS = 5
 """Arms the table of the most played shows (three or more skills)."""
 
@@ -146,9 +146,13 @@ class BanditView:
         if len(self.names) > 2:
             self.arms_md.content = arms_table(info, len(self.names))
         elif run.spec.bandit == "hoo":
-            self.bandit_image.label = (
-                "HOO tree: cells of w by depth, shaded by mean (grey: unplayed)"
+            means = info["mean"][np.isfinite(info["mean"])]
+            shading = (
+                f" from {means.min():.2f} (blue) to {means.max():.2f} (yellow)"
+                if len(means)
+                else ""
             )
+            self.bandit_image.label = f"{HOO_LABEL}{shading}; grey: unplayed"
             self.bandit_image.image = tree_picture(info)
         elif "counts" in info:
             where = np.asarray(info.get("arms", info.get("points")))

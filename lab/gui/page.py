@@ -32,7 +32,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 import viser
 import viser.uplot
 
@@ -40,7 +39,7 @@ from lab.env.game import OBJECTS
 from lab.gui import pictures
 from lab.gui.bandit_view import BanditView
 from lab.gui.context_panel import CONTEXT_PRESETS, LEADING
-from lab.gui.downloads import KINDS
+from lab.gui.downloads import KINDS, MAKERS
 from lab.gui.fields import number_text
 from lab.gui.guard import Guard, guarded_viser_server
 from lab.gui.mailbox import Mailbox
@@ -57,7 +56,6 @@ from lab.gui.texts import (
     weights_text,
 )
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
-from lab.loop.truth import GRID
 
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
 PICK_PRESET = "(pick a preset)"
@@ -80,47 +78,6 @@ if importlib.util.find_spec("cv2") is None:
     sys.modules["cv2"] = None
 
 
-def points(label: str, colour: str, size: float) -> viser.uplot.Series:
-    """A series drawn as points only (NaN elsewhere), in `colour`."""
-    marks = viser.uplot.Series_Points(show=True, size=size, fill=colour, stroke=colour)
-    return viser.uplot.Series(label=label, stroke=colour, width=0, points=marks)
-
-
-CURVE_SERIES = (
-    viser.uplot.Series(label="w"),
-    viser.uplot.Series(label="mu(w)", stroke="blue", points=viser.uplot.Series_Points(show=False)),
-    viser.uplot.Series(label="w* interval", stroke="orange", width=5),
-    points("w*", "red", 11),
-    points("your w", "black", 8),
-)
-"""The mu(w) plot: the curve, the weights within a standard error of the best (w*'s interval)
-drawn thick over it, w* and the manual w marked on it."""
-
-
-def curve_data(session: Session) -> tuple[np.ndarray, ...]:
-    """The mu(w) plot's data over `GRID` (NaN while there is no truth): mu, mu on w*'s interval,
-    mu at w* and at the manual w (each at the grid's nearest w)."""
-    blank = np.full(len(GRID), np.nan)
-    mu, best = session.mu, session.best
-    if mu is None or best is None:
-        return GRID, blank, blank, blank, blank
-    interval = np.where((GRID >= best.low - 1e-9) & (GRID <= best.high + 1e-9), mu, np.nan)
-    marks = []
-    for w in (best.midpoint, session.weights[0]):
-        mark = blank.copy()
-        k = int(np.abs(GRID - w).argmin())
-        mark[k] = mu[k]
-        marks.append(mark)
-    return GRID, mu, interval, *marks
-
-
-def curve_scales(session: Session) -> dict[str, viser.uplot.Scale]:
-    """The mu(w) plot's axes (`pictures.curve_scales`; w alone while there is no truth)."""
-    if session.mu is None:
-        return {"x": viser.uplot.Scale(time=False)}
-    return pictures.curve_scales(session.mu)
-
-
 class Page:
     """The viser server and its page; `show` pushes what the session changed.
 
@@ -130,6 +87,8 @@ class Page:
 
     def __init__(self, session: Session, host: str, port: int) -> None:
         self.mailbox = Mailbox()
+        self._downloads = Mailbox()
+        """the downloads asked for: kind -> the id of the browser that asked"""
         self.guard = Guard(host)
         self.server = guarded_viser_server(
             self.guard, host=host, port=port, label="composition lab", verbose=False
@@ -256,10 +215,10 @@ class Page:
             self.curve_plot = None  # mu(w) is a curve for two skills only
             if len(self.names) == 2:  # the truth's grid is then (w, 1 - w) for w on GRID
                 self.curve_plot = gui.add_uplot(
-                    curve_data(session),
-                    CURVE_SERIES,
+                    pictures.curve_data(session),
+                    pictures.CURVE_SERIES,
                     title=f"oracle: mu(w), w the weight of {self.names[0]}",
-                    scales=curve_scales(session),
+                    scales=pictures.curve_axes(session),
                     aspect=1.6,
                     padding=(18, 12, 0, 0),  # room for the top tick's label
                 )
@@ -299,11 +258,7 @@ class Page:
         with gui.add_folder("Downloads"):
             for kind, words in KINDS.items():
                 button = gui.add_button(words, icon=viser.Icon.DOWNLOAD)
-                button.on_click(
-                    lambda event, kind=kind: self.mailbox.put(
-                        f"download:{kind}", (kind, event.client_id)
-                    )
-                )
+                button.on_click(lambda event, kind=kind: self._downloads.put(kind, event.client_id))
             self._message("downloads")
 
     def _watch_controls(self, session: Session) -> None:
@@ -367,9 +322,9 @@ class Page:
             if "skills" in changed:
                 self.skills_md.content = skills_text(session)
             if changed & {"curve", "weights"} and self.curve_plot is not None:
-                self.curve_plot.data = curve_data(session)
+                self.curve_plot.data = pictures.curve_data(session)
                 if "curve" in changed:
-                    self.curve_plot.scales = curve_scales(session)
+                    self.curve_plot.scales = pictures.curve_axes(session)
             if changed & {"weights", "curve"}:
                 self.weights_md.content = weights_text(session)
                 self.curve_md.content = oracle_text(session)
@@ -393,12 +348,19 @@ class Page:
         self._show_board(session)
 
     def _send_downloads(self, session: Session) -> None:
-        """What `session.outbox` holds, each to the browser that asked for it (if still here)."""
-        clients = self.server.get_clients() if session.outbox else {}
-        for client_id, name, content in session.outbox:
-            if client_id in clients:
+        """Each download asked for since last time, made from the session now and sent to the
+        browser that asked (if it is still here); why not, in the page."""
+        asked = self._downloads.take()
+        clients = self.server.get_clients() if asked else {}
+        for kind, client_id in asked.items():
+            try:
+                name, content = MAKERS[kind](session)
+            except ValueError as error:
+                session.say("downloads", f"Refused: {error}")
+                continue
+            if client_id in clients:  # (a browser that has gone gets nothing)
                 clients[client_id].send_file_download(name, content, save_immediately=True)
-        session.outbox.clear()
+                session.say("downloads", f"sent {name} ({len(content):,} bytes) to your browser")
 
     def _show_board(self, session: Session) -> None:
         """The 3-D board: a new layout (a new episode) at once, the agent's steps at

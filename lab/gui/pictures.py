@@ -1,7 +1,8 @@
 """What the page draws from the session's numbers: the value maps side by side, HOO's tree and
 the arms' selection counts over two skills' w (RGB arrays, `*_picture`), the board in the 3-D
 scene (`Board`), the axes of two skills' mu(w) plot (`curve_scales`), and each skill's stroke
-in a plot of weights (`skill_stroke`).
+in a plot of weights (`skill_stroke`); the mu(w) plot's series, data and axes (`CURVE_SERIES`,
+`curve_data`, `curve_axes`).
 Values are coloured with the lab's one palette (`lab.record.palette`)."""
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 import viser
 
 from lab.env.game import AGENT_COLOUR, COLOURS, OBJECTS, SIZE, WALL, WALL_COLOUR
+from lab.loop.truth import GRID
 from lab.record.palette import MAP_SCALE, shade, value_map_image
 
 if TYPE_CHECKING:
@@ -122,6 +124,8 @@ def arms_picture(
 ) -> np.ndarray:
     """Selection counts as bars at each arm's weight w."""
     image = np.full((height, width, 3), 250, dtype=np.uint8)
+    if not len(counts):  # no arm yet (zooming before its first round)
+        return image
     tall = (height - 1) * counts / max(int(counts.max()), 1)
     for x, h in zip(np.clip((w * (width - 3)).astype(int), 0, width - 3), tall, strict=True):
         image[height - round(float(h)) :, x : x + 3] = (60, 90, 200)
@@ -200,3 +204,44 @@ def curve_note(mu: np.ndarray, best: float) -> str:
         return ""
     ends = f"mu(0) = {mu[0]:.2f}, mu(1) = {mu[-1]:.2f}"
     return f" · below the plot: mu < {best - CURVE_DEPTH:.2f} ({ends})"
+
+
+def points(label: str, colour: str, size: float) -> viser.uplot.Series:
+    """A series drawn as points only (NaN elsewhere), in `colour`."""
+    marks = viser.uplot.Series_Points(show=True, size=size, fill=colour, stroke=colour)
+    return viser.uplot.Series(label=label, stroke=colour, width=0, points=marks)
+
+
+CURVE_SERIES = (
+    viser.uplot.Series(label="w"),
+    viser.uplot.Series(label="mu(w)", stroke="blue", points=viser.uplot.Series_Points(show=False)),
+    viser.uplot.Series(label="w* interval", stroke="orange", width=5),
+    points("w*", "red", 11),
+    points("your w", "black", 8),
+)
+"""The mu(w) plot: the curve, the weights within a standard error of the best (w*'s interval)
+drawn thick over it, w* and the manual w marked on it."""
+
+
+def curve_data(session: Session) -> tuple[np.ndarray, ...]:
+    """The mu(w) plot's data over `GRID` (NaN while there is no truth): mu, mu on w*'s interval,
+    mu at w* and at the manual w (each at the grid's nearest w)."""
+    blank = np.full(len(GRID), np.nan)
+    mu, best = session.mu, session.best
+    if mu is None or best is None:
+        return GRID, blank, blank, blank, blank
+    interval = np.where((GRID >= best.low - 1e-9) & (GRID <= best.high + 1e-9), mu, np.nan)
+    marks = []
+    for w in (best.midpoint, session.weights[0]):
+        mark = blank.copy()
+        k = int(np.abs(GRID - w).argmin())
+        mark[k] = mu[k]
+        marks.append(mark)
+    return GRID, mu, interval, *marks
+
+
+def curve_axes(session: Session) -> dict[str, viser.uplot.Scale]:
+    """The mu(w) plot's axes (`curve_scales`; w alone while there is no truth)."""
+    if session.mu is None:
+        return {"x": viser.uplot.Scale(time=False)}
+    return curve_scales(session.mu)

@@ -24,7 +24,6 @@ from lab.env.collect import check_max_steps
 from lab.env.vector import CollectVectorEnv
 from lab.gui.bandit_panel import BanditPanel
 from lab.gui.context_panel import ContextPanel
-from lab.gui.downloads import KINDS, MAKERS
 from lab.gui.preferences_panel import PreferencesPanel
 from lab.gui.skills_panel import SkillsPanel
 from lab.gui.state import ALL_PARTS, MESSAGE_SECONDS, SET_BY_SESSION, TYPED
@@ -65,7 +64,6 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
         self.stream_to = stream_to
         self.rng = np.random.default_rng(seed)
         self.changed, self.messages, self.refusals, self._said_at = set(), {}, {}, {}
-        self.outbox = []
         # Skills: the truth about them computed in the background (the page shows its progress)
         self.skills_spec, self.tasks = skills_spec, tuple(tasks)
         self.source, self.truth = load_source(skills_spec, skills_tau, self.tasks), None
@@ -120,12 +118,6 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
             self.say(section, said)
         self._settle()
 
-    def say(self, section: str, said: str) -> None:
-        """`said` under `section`'s controls, for `MESSAGE_SECONDS` ("" clears it)."""
-        self.messages[section] = said
-        self._said_at[section] = time.monotonic()
-        self.changed.add("messages")
-
     def recover(self, section: str, what: str, error: Exception) -> None:
         """After `error` escaped `what` (a bug): say so in `section`, show every part again."""
         self.say(section, f"Failed: {what}: {error!r}; the page goes on")
@@ -173,7 +165,6 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
             "leading": ("context", self.set_leading),
             "apply_bandit_weight": ("context", lambda _: self.apply_bandit_weight()),
             "load_state": ("context", self.load_state),
-            **{f"download:{kind}": ("downloads", self.request_download) for kind in KINDS},
             "layout": ("watch", self.set_layout),
             "new_layout": ("watch", lambda _: self.new_layout()),
             "restart": ("watch", lambda _: self.restart()),
@@ -187,14 +178,6 @@ class Session(SkillsPanel, WeightsPanel, PreferencesPanel, ContextPanel, WatchPa
             "stop_run": ("bandit", lambda _: self.stop_run()),
             "watch_run": ("bandit", lambda _: self.watch_run()),
         }
-
-    def request_download(self, request: tuple[str, int]) -> str:
-        """Make download `kind` (`lab.gui.downloads.KINDS`) for the browser `client` that asked
-        (the page sends what `outbox` holds)."""
-        kind, client = request
-        name, content = MAKERS[kind](self)
-        self.outbox.append((client, name, content))
-        return f"sent {name} ({len(content):,} bytes) to your browser"
 
     def poll(self) -> None:
         """Take in what the background threads finished (loaded skills, a run's iterations),

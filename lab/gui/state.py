@@ -14,6 +14,7 @@ another shows calls that panel's update:
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -89,8 +90,6 @@ class SessionState:
     FILE-3.rrd, ...), or nowhere"""
     overwrite_record: bool
     """whether the first run may replace an existing `record` (`lab gui --force`)"""
-    outbox: list[tuple[int, str, bytes]]
-    """downloads made for the browsers that asked: (client id, file name, content)"""
 
     # Skills (skills_panel.py)
     skills_spec: str
@@ -166,3 +165,9 @@ class SessionState:
     over contexts)"""
     runs_started: int
     _seen_view: RunView | None
+
+    def say(self, section: str, said: str) -> None:
+        """`said` under `section`'s controls, for `MESSAGE_SECONDS` ("" clears it)."""
+        self.messages[section] = said
+        self._said_at[section] = time.monotonic()
+        self.changed.add("messages")

@@ -78,7 +78,10 @@ class WatchPanel(SessionState):
         elif self.at_end == "new layout":
             self.new_layout()
         elif self.at_end == FOLLOW_RUN:
-            self.watch_run()
+            try:
+                self.watch_run()
+            except ValueError as error:  # no run to follow: play stops, and says why
+                self.say("watch", f"Refused: {error}")
         else:
             self.restart()
 
