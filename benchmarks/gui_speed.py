@@ -14,8 +14,8 @@ wait behind):
    jumped: a frame the browser never showed), and the changes of the frame image's `src` and of
    the value maps' image a second, counted by MutationObservers over `--seconds`. An image
    changes on fewer steps than the count: a pickup leaves the frame as it was (the game draws
-   the object until the episode ends) and the agent where it was. Goal: >= 30 frames/s (every
-   step at the top speed, 30 steps/s), with the value maps.
+   the object until the episode ends) and the agent where it was. Goal: >= 30 frames/s at the
+   top speed (60 steps/s: `lab.gui.watch_panel.MAX_SPEED`), with the value maps.
 2. weight-change latency, while the agent plays: from the keydown on the slider of w (the
    purple circle's weight; Home / End in turn: w = 0.00 / 1.00) to the moment the page shows
    the agent's next action chosen at the new w ("next: east (w = 0.00)").

@@ -77,7 +77,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         env = {**os.environ, "XDG_CACHE_HOME": scratch}
         argv = [sys.executable, "-m", "lab", "gui", "--skills", args.skills]
-        argv += ["--truth-layouts", str(args.truth_layouts), "--files", scratch]
+        argv += ["--truth-layouts", str(args.truth_layouts)]
         cold, process = served_after([*argv, "--port", str(free_port())], env)
         print(f"cold cache: page served {cold:.2f} s after launch (goal {GOAL_S:g} s)")
         truth = Path(scratch) / "composition-lab" / "truth"

@@ -22,7 +22,7 @@ from test_viewer_browser import CHROMIUM_FLAGS  # software WebGL: the scene rend
 
 import skills
 from lab.env.game import AGENT_COLOUR, COLOURS, OBJECTS, SIZE, WALL, WALL_COLOUR
-from lab.gui.page import Page
+from lab.gui.page import LAYOUTS_A_SECOND, Page
 from lab.gui.pictures import WALL_HEIGHT, Board
 from lab.gui.session import Session
 
@@ -151,13 +151,15 @@ def test_the_walls_show_the_wall_colour_and_the_agent_shows_apart_from_them(serv
     assert not dark, f"dark pixels around the agent, as dark as it: {dark}"
 
 
-def test_a_new_layout_while_playing_shows_on_the_board_at_once(served, tab):
+def test_a_new_layout_while_playing_shows_on_the_board_soon(served, tab):
     session, page = served
     serve(session, page, "Play", tab)
     assert session.playing and session.board_rate == 1
     session.tick()  # a step: the board follows it (its last update was long ago)
     page.show(session)
-    serve(session, page, "New layout", tab)  # within the board's 1 s: a new layout comes at once
+    serve(session, page, "New layout", tab)  # within the board's 1 s: a new layout comes
+    time.sleep(1 / LAYOUTS_A_SECOND)  # as soon as a new layout may: the steps' rate waits 1 s
+    page.show(session)
     assert " ".join(str(cell) for cell in session.layout) != LAYOUT
     # the scene (server side) holds the new layout
     for name, node, cell in zip(OBJECTS, page.board.objects, session.layout[1:], strict=True):

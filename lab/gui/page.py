@@ -58,6 +58,9 @@ from lab.gui.texts import (
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
 
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
+LAYOUTS_A_SECOND = 2
+"""The most new layouts the 3-D board shows a second while playing (at the top speed episodes
+come faster; each render of the scene is dear in software WebGL)."""
 PICK_PRESET = "(pick a preset)"
 # The panels' images (viser gives them an inline max-width) fill their panel's width, scaled
 # nearest-neighbour: the frame and the maps are sent at their own size, and show crisp and large.
@@ -363,16 +366,18 @@ class Page:
                 session.say("downloads", f"sent {name} ({len(content):,} bytes) to your browser")
 
     def _show_board(self, session: Session) -> None:
-        """The 3-D board: a new layout (a new episode) at once, the agent's steps at
-        `session.board_rate` while playing (0: neither while playing), everything at once when
-        paused. Sent on its own: a browser applies a batch that touches the scene with its next
-        3-D render only (slow where WebGL runs in software, and 2-D updates behind it wait),
-        while 2-D batches apply at once."""
+        """The 3-D board: a new layout (a new episode) at once but at most `LAYOUTS_A_SECOND`
+        times a second, the agent's steps at `session.board_rate` while playing (0: neither
+        while playing), everything at once when paused. Sent on its own: a browser applies a
+        batch that touches the scene with its next 3-D render only (slow where WebGL runs in
+        software, and 2-D updates behind it wait), while 2-D batches apply at once."""
         changes = self._board_changes
         rate = session.board_rate if session.playing else float("inf")
         if not changes or rate == 0:
             return
-        if "layout" not in changes and time.monotonic() - self._board_at < 1 / rate:
+        if "layout" in changes:
+            rate = max(rate, LAYOUTS_A_SECOND)
+        if time.monotonic() - self._board_at < 1 / rate:
             return
         self.server.flush()
         with self.server.atomic():

@@ -19,7 +19,7 @@ FOLLOW_RUN = "the run's latest episode"
 AT_END = ("new layout", "same layout", "pause", FOLLOW_RUN)
 """What the agent does when an episode ends, while playing (`FOLLOW_RUN`: play the bandit run's
 latest episode, its layout at its w_t)."""
-MAX_SPEED = 30
+MAX_SPEED = 60
 """The agent's fastest pace, in steps/s."""
 MAX_BOARD_RATE = 30
 BOARD_RATE = 1
