@@ -187,3 +187,31 @@ def test_the_boltzmann_truth_of_learned_skills_takes_every_cell(tmp_path) -> Non
     np.testing.assert_array_equal(
         again.curve(PAPER.values(), 0.1), truth.curve(PAPER.values(), 0.1)
     )
+
+
+@pytest.mark.parametrize("damage", ["a flipped byte", "cut short", "no checksum"])
+def test_a_damaged_cache_is_computed_again_never_trusted(tmp_path, damage) -> None:
+    truth = Truth(load_source("shipped"), 40, cache=tmp_path)
+    truth.tabulate()
+    (kept,) = tmp_path.iterdir()
+    files = sorted(kept.glob("*.npy"))
+    assert {f.name for f in files} >= {"maps.npy", "known.npy"} and len(files) == 4
+    for path in files:  # the value maps, and the grid's means and outcomes
+        data = bytearray(path.read_bytes())
+        if damage == "a flipped byte":
+            data[-5] ^= 0x10  # in the array's bytes, past its header: np.load reads it fine
+            path.write_bytes(bytes(data))
+        elif damage == "cut short":
+            path.write_bytes(bytes(data[: len(data) // 2]))
+        else:
+            path.with_suffix(".sha256").unlink()
+    again = Truth(load_source("shipped"), 40, cache=tmp_path)
+    assert not again.value_maps.loaded
+    np.testing.assert_array_equal(
+        again.curve(PAPER.values(), 0.1), truth.curve(PAPER.values(), 0.1)
+    )
+    third = Truth(load_source("shipped"), 40, cache=tmp_path)  # the cache mended: read back
+    assert third.value_maps.loaded
+    np.testing.assert_array_equal(
+        third.curve(PAPER.values(), 0.1), truth.curve(PAPER.values(), 0.1)
+    )

@@ -412,8 +412,9 @@ def weight_key(w: np.ndarray) -> tuple[float, ...]:
 
 
 class Cache:
-    """Arrays kept on disk under a key (the skills, their hashes and the settings): written to a
-    temporary and renamed, and read back only if whole."""
+    """Arrays kept on disk under a key (the skills, their hashes and the settings), each beside
+    the SHA-256 of its bytes: written to temporaries and renamed, and read back only if whole and
+    its bytes hash to what was kept (anything else is computed again, never trusted)."""
 
     def __init__(self, directory: Path, key: dict) -> None:
         digest = hashlib.sha256(
@@ -423,9 +424,11 @@ class Cache:
 
     def load(self, name: str) -> np.ndarray | None:
         try:
-            return np.load(self.directory / f"{name}.npy", allow_pickle=False)
-        except (OSError, ValueError):
+            array = np.load(self.directory / f"{name}.npy", allow_pickle=False)
+            kept = (self.directory / f"{name}.sha256").read_text()
+        except (OSError, ValueError, EOFError):
             return None
+        return array if checksum(array) == kept else None
 
     def save(self, name: str, array: np.ndarray) -> None:
         try:
@@ -433,5 +436,15 @@ class Cache:
             partial = self.directory / f"{name}.partial.npy"
             np.save(partial, array, allow_pickle=False)
             os.replace(partial, self.directory / f"{name}.npy")
+            digest = self.directory / f"{name}.sha256.partial"
+            digest.write_text(checksum(array))
+            os.replace(digest, self.directory / f"{name}.sha256")
         except OSError:
             pass  # no cache: the next start-up computes it again
+
+
+def checksum(array: np.ndarray) -> str:
+    """The SHA-256 of an array's dtype, shape and bytes."""
+    digest = hashlib.sha256(f"{array.dtype.str}{array.shape}".encode())
+    digest.update(np.ascontiguousarray(array).data)
+    return digest.hexdigest()
