@@ -30,8 +30,10 @@ also tries real refused connections), never silently unguarded.
 
 from __future__ import annotations
 
+import contextlib
 import hmac
 import http
+import io
 import ipaddress
 import secrets
 import threading
@@ -175,8 +177,9 @@ def guarded_viser_server(guard: Guard, **kwargs: Any) -> viser.ViserServer:
 
     with _BUILDING:
         websockets.asyncio.server.serve = serve  # type: ignore[misc,assignment]
-        try:
-            server = viser.ViserServer(**kwargs)
+        try:  # viser prints a banner with the page's address but not its token: not shown
+            with contextlib.redirect_stdout(io.StringIO()):
+                server = viser.ViserServer(**kwargs)
         finally:
             websockets.asyncio.server.serve = original  # type: ignore[misc]
     if not hooked:
