@@ -58,6 +58,9 @@ from lab.gui.texts import (
 from lab.gui.watch_panel import AT_END, MAX_BOARD_RATE, MAX_SPEED
 
 PLOT_EVERY_S = 0.2  # the bandit's plots refresh at most this often
+EDITS_SETTLE_S = 0.15
+"""How long a button that reads fields waits: viser's client sends a field's edits at most
+every 50 ms, but a click at once (a Start pressed just after typing a seed read the old one)."""
 LAYOUTS_A_SECOND = 2
 """The most new layouts the 3-D board shows a second while playing (at the top speed episodes
 come faster; each render of the scene is dear in software WebGL)."""
@@ -138,9 +141,19 @@ class Page:
 
         handle.on_update(edited)
 
-    def _button(self, label: str, key: str, value: Callable[[], Any] = lambda: True) -> Any:
+    def _button(self, label: str, key: str, value: Callable[[], Any] | None = None) -> Any:
+        """A button that puts `value()` under `key` (True without `value`). A `value` reads
+        the page's fields: it waits `EDITS_SETTLE_S` first, for their last edits to arrive."""
         button = self.server.gui.add_button(label)
-        button.on_click(lambda _: self.mailbox.put(key, value()))
+
+        def clicked(_: viser.GuiEvent) -> None:
+            if value is None:
+                self.mailbox.put(key)
+                return
+            time.sleep(EDITS_SETTLE_S)
+            self.mailbox.put(key, value())
+
+        button.on_click(clicked)
         return button
 
     def _message(self, section: str) -> None:
