@@ -53,7 +53,7 @@ from lab.env.game import OBJECTS, random_layout
 from lab.gui.bandit_view import default_params
 from lab.gui.context_panel import CONTEXT_PRESETS
 from lab.gui.downloads import KINDS
-from lab.gui.page import PICK_PRESET
+from lab.gui.page import EDITS_SETTLE_S, PICK_PRESET
 from lab.gui.preferences_panel import PREFERENCE_PRESETS
 from lab.gui.server import LiveGui
 from lab.gui.session import Session
@@ -65,9 +65,9 @@ __all__ = ["browser"]  # the browser fixture, shared with test_gui
 SEEDS = (17, 2026, 4)
 ACTIONS = 130
 """Actions a walk takes."""
-SETTLE_S = 0.06
+SETTLE_S = EDITS_SETTLE_S + 0.06
 """After an action, how long its request is given to reach the server before the loop is
-waited for."""
+waited for (a button that reads fields waits `EDITS_SETTLE_S` before it asks)."""
 QUIET_TIMEOUT_S = 30.0
 DOM_TIMEOUT_S = 5.0
 """How long the page is given to show what the session holds."""
