@@ -176,9 +176,23 @@ def wait_for_rows(path, entity, n, timeout=90.0):
     raise AssertionError(f"{path} never held {n} rows of {entity}")
 
 
+def wait_for_iterations(path, n, timeout=90.0):
+    """Until the file holds `n` whole iterations (every entity of each: its entities' chunks
+    reach the file each on its own time, so one entity's rows are not enough)."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        try:
+            if path.exists() and read_run(path).done >= n:
+                return
+        except (OSError, ValueError, RuntimeError):  # read while being written
+            pass
+        time.sleep(0.5)
+    raise AssertionError(f"{path} never held {n} whole iterations")
+
+
 def test_a_killed_run_leaves_a_file_readable_to_its_last_iteration(tmp_path):
     process = run_in_subprocess(tmp_path, "--iterations", "100000")
-    wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 5)
+    wait_for_iterations(tmp_path / "run.rrd", 5)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
     run = read_run(tmp_path / "run.rrd")  # a cut mid-message is read up to the cut
