@@ -135,3 +135,10 @@ def test_the_commands_default_thread_count_is_the_skills():
     from skills.threads import DEFAULT_THREADS
 
     assert THREADS == DEFAULT_THREADS
+
+
+def test_the_pages_bounds_are_the_commands():
+    from lab.commands import settings
+    from lab.gui import fields
+
+    assert (fields.MAX_SEED, fields.MAX_ITERATIONS) == (settings.MAX_SEED, settings.MAX_ITERATIONS)

@@ -16,7 +16,6 @@ import bandits
 from lab.gui.fields import MAX_SEED, NumberRule, read_whole
 from lab.gui.state import SessionState
 from lab.loop.preferences import CONTEXT_DIM, CONTEXT_HIGH, Preference
-from lab.loop.truth import BestWeights
 
 CONTEXT_PRESETS = {
     "middle: all 2.5": CONTEXT_HIGH / 2,
@@ -87,13 +86,6 @@ class ContextPanel(SessionState):
         self.changed.add("context_controls")
         self._context_changed()
 
-    @property
-    def oracle_for_context(self) -> BestWeights:
-        """w*(x) (the weights tied for best) under paper-contextual with the hidden function's
-        seed."""
-        preference = Preference("paper-contextual", self.pref_seed)
-        return self.truth.best(preference.values(self.context), preference.step_cost)
-
     def load_state(self, upload: tuple[str, bytes]) -> str:
         """A contextual bandit from a file the page uploaded (`(name, content)`): its
         `state_dict()` as JSON (the page's download of a run's state), or a checkpoint of `lab
@@ -144,8 +136,13 @@ class ContextPanel(SessionState):
         self._decide()
 
     def _context_changed(self) -> None:
-        """After x or the hidden seed changed: a contextual preset's values, the bandit's
-        weight."""
+        """After x, the hidden seed or the truth changed: a contextual preset's values, w*(x)
+        (the weights tied for best under paper-contextual with the hidden seed; kept, as the
+        context panel is shown again at each of a live run's iterations), the bandit's weight."""
+        hidden = Preference("paper-contextual", self.pref_seed)
+        self.context_best = (
+            self.truth.best(hidden.values(self.context), hidden.step_cost) if self.truth else None
+        )
         preference = Preference(self.preset, self.pref_seed) if self.preset != "custom" else None
         if preference is not None and preference.contextual:
             self.values = preference.values(self.context)

@@ -134,6 +134,8 @@ class SessionState:
     context_bandit: str
     """which bandit answers for the context: "run", "loaded" or "" (none)"""
     bandit_weight: np.ndarray | None
+    context_best: BestWeights | None
+    """the oracle's w*(x) for the context now (None without a truth)"""
 
     # Watch (watch_panel.py)
     env: CollectVectorEnv

@@ -139,7 +139,7 @@ def top_table(session: Session) -> str:
 
 
 def context_text(session: Session) -> str:
-    best = session.oracle_for_context if session.truth else None
+    best = session.context_best
     if best is None:
         oracle = waiting_text(session)
     elif session.truth.n_skills == 2:
