@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from lab.cli import main
+from lab.loop.sweep import saved_runs
 from lab.record.reader import read_chunks, read_run
 from lab.record.writer import RunRecording
 
@@ -133,9 +134,9 @@ SWEEP = [
 ]  # fmt: skip
 
 
-def checkpointed(out: Path) -> int:
-    path = out / "checkpoints" / "all.json"
-    return json.loads(path.read_text())["t"] if path.exists() else 0
+def checkpointed(out: Path) -> dict[str, int]:
+    """Each run's latest checkpointed iteration (its groups split over the workers)."""
+    return {name: t for name, (t, _) in saved_runs(out / "checkpoints").items()}
 
 
 def test_a_sweep_killed_again_and_again_loses_nothing_and_ends_the_same(tmp_path):
@@ -153,11 +154,14 @@ def test_a_sweep_killed_again_and_again_loses_nothing_and_ends_the_same(tmp_path
         if process.returncode == 0:  # it had finished: start over, to kill a resume again
             continue
         at = checkpointed(out)
-        assert at >= before, f"kill {kill}: the checkpoint went back from {before} to {at}"
-        for recording in (out / "runs").glob("*.rrd") if at else ():
-            read_chunks(recording)  # whole, or cut where the kill fell, never unreadable
-            kept = iterations(recording)
-            assert kept[:at] == list(range(at)), f"kill {kill}: {recording.name} lost rows"
+        back = {name: (t, at.get(name, 0)) for name, t in before.items() if at.get(name, 0) < t}
+        assert not back, f"kill {kill}: checkpoints went back (from, to): {back}"
+        for recording in (out / "runs").glob("*.rrd"):
+            saved = at.get(recording.stem, 0)
+            if saved:
+                read_chunks(recording)  # whole, or cut where the kill fell, never unreadable
+                kept = iterations(recording)
+                assert kept[:saved] == list(range(saved)), f"kill {kill}: {recording.name}"
     main([*SWEEP, "--out", str(out), "--no-progress"])
     assert json.loads((out / "results.json").read_text()) == expected
     for recording in (out / "runs").glob("*.rrd"):

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from conftest import STOPPED
 from lab.cli import main
 from lab.commands.sweep import SweepSettings
 from lab.loop.paper import TABLE_1
+from lab.loop.sweep import saved_runs
 from lab.record.reader import read_run, recording_id
 
 SMALL = [
@@ -93,26 +95,36 @@ def test_the_sweep_and_the_report_of_its_recordings_write_one_table(small, tmp_p
 
 
 RESUMES = [
-    pytest.param(signal.SIGKILL, "local", id="sigkill"),
-    pytest.param(signal.SIGINT, "local", id="ctrl-c"),
-    pytest.param(signal.SIGKILL, "ray", id="sigkill-then-ray"),
+    pytest.param(signal.SIGKILL, ["--workers", "1"], [], id="sigkill"),
+    pytest.param(signal.SIGINT, ["--workers", "1"], [], id="ctrl-c"),
+    pytest.param(signal.SIGKILL, ["--workers", "2"], [], id="sigkill-2-workers"),
+    pytest.param(signal.SIGINT, ["--workers", "2"], [], id="ctrl-c-2-workers"),
+    pytest.param(signal.SIGKILL, ["--workers", "2"], ["--workers", "1"], id="sigkill-2-then-1"),
+    pytest.param(signal.SIGKILL, ["--workers", "1"], ["--workers", "3"], id="sigkill-1-then-3"),
+    pytest.param(signal.SIGKILL, ["--workers", "2"], ["--executor", "ray"], id="sigkill-then-ray"),
 ]
 
 
-@pytest.mark.parametrize(("stop", "resume_with"), RESUMES)
-def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop, resume_with):
-    """Stopped (killed, or Ctrl-C) mid-way, the same command, or the same sweep under the
-    other executor, ends with the results of a sweep never stopped."""
-    if resume_with == "ray":
+def checkpointed(out):
+    """Each run's latest checkpointed iteration."""
+    return {name: t for name, (t, _) in saved_runs(out / "checkpoints").items()}
+
+
+@pytest.mark.parametrize(("stop", "start_with", "resume_with"), RESUMES)
+def test_a_stopped_sweep_resumes_to_the_same_results(
+    small, tmp_path, stop, start_with, resume_with
+):
+    """Stopped (killed, or Ctrl-C) mid-way, the same command, or the same sweep with other
+    workers or under the other executor, ends with the results of a sweep never stopped."""
+    if "ray" in resume_with:
         pytest.importorskip("ray")
     _, uninterrupted = small
     out = tmp_path / "stopped"
-    command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out)]
+    command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out), *start_with]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    checkpoint = out / "checkpoints" / "all.json"
     deadline = time.monotonic() + 120
-    while not checkpoint.exists() and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.005)
+    while len(checkpointed(out)) < 8 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)  # every run checkpointed (each worker's group)
     process.send_signal(stop)
     stdout, stderr = process.communicate(timeout=60)
     if stop == signal.SIGKILL:
@@ -120,15 +132,49 @@ def test_a_stopped_sweep_resumes_to_the_same_results(small, tmp_path, stop, resu
     else:
         assert process.returncode in STOPPED, stderr  # stopped, not finished: not 0
         assert "the same command resumes from the last checkpoint" in stdout
-    stopped_at = json.loads(checkpoint.read_text())["t"]
-    assert 0 < stopped_at < 50
+        assert "Traceback" not in stderr, stderr
+    stopped_at = checkpointed(out)
+    assert stopped_at and all(0 < t < 50 for t in stopped_at.values()), stopped_at
     ids = {path.name: recording_id(path) for path in (out / "runs").glob("*.rrd")}
-    assert sweep(out, "--executor", resume_with) == uninterrupted
+    assert sweep(out, *resume_with) == uninterrupted
     run = read_run(next((out / "runs").glob("hoo-*.rrd")))
     assert list(run.iteration) == list(range(50))  # the rewritten recording has no repeats
     # Each resumed recording is still the recording it was: one id, its run's name first.
     assert ids and {name: recording_id(out / "runs" / name) for name in ids} == ids
     assert all(rid.startswith(name.removesuffix(".rrd") + "-") for name, rid in ids.items())
+
+
+@pytest.mark.parametrize("workers", ["1", "3"])
+def test_every_number_of_workers_gives_the_same_results_and_recordings(small, tmp_path, workers):
+    """One process, or the runs split over worker processes: the same results, and every
+    recording holds the same rewards, regrets and weights."""
+    out, results = small
+    assert sweep(tmp_path / "other", "--workers", workers) == results
+    for result in results["runs"]:
+        name = f"{result['name']}.rrd"
+        mine, theirs = read_run(out / "runs" / name), read_run(tmp_path / "other" / "runs" / name)
+        for column in ("reward", "mean_reward", "regret", "estimate", "mean_weight"):
+            same = np.array_equal(getattr(mine, column), getattr(theirs, column), equal_nan=True)
+            assert same, (name, column)
+
+
+def test_the_workers_end_with_a_driver_killed_by_sigkill(tmp_path):
+    out = tmp_path / "orphans"
+    command = [sys.executable, "-m", "lab", "sweep", *SMALL, "--out", str(out), "--workers", "2"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    children = Path(f"/proc/{process.pid}/task/{process.pid}/children")
+    deadline = time.monotonic() + 120
+    while not checkpointed(out) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    workers = [int(pid) for pid in children.read_text().split()]
+    assert len(workers) >= 2, workers  # the two workers (and multiprocessing's tracker)
+    process.kill()
+    process.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    alive = [pid for pid in workers if Path(f"/proc/{pid}").exists()]
+    assert not alive, f"left running after the driver's death: {alive}"
 
 
 def test_the_ray_executor_gives_the_same_results(small, tmp_path):

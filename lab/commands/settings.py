@@ -19,6 +19,7 @@ import inspect
 import itertools
 import math
 import numbers
+import os
 import shlex
 import textwrap
 import types
@@ -35,6 +36,13 @@ MAX_SEED = 2**32 - 1
 MAX_THREADS = 256
 """Upper bounds of the commands' counts: far beyond any real use, within what numpy, torch and
 gymnasium take (seeds as numpy's legacy seeding does)."""
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, where the system has one): the
+    default number of worker processes of `lab sweep` and `lab study`."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity else os.cpu_count() or 1
 
 
 def check_port(flag: str, port: int) -> None:

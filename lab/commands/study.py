@@ -12,14 +12,13 @@ exact expectation over the truth's layouts.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from lab.commands.outputs import check_new, writing
-from lab.commands.settings import MAX_LAYOUTS, check_ranges, command_line
+from lab.commands.settings import MAX_LAYOUTS, check_ranges, command_line, usable_cores
 
 TAUS = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0)
 """`lab.loop.study.TAUS`, written here so that `lab study --help` need not load the lab."""
@@ -43,7 +42,7 @@ class StudySettings:
     """step of the shifts tau log(w / (1 - w)) in -1..1 whose weights Eq. 9's grid adds"""
     dqn: bool = True
     """also the shipped DQN skills, at the taus the library holds"""
-    workers: int = field(default=os.cpu_count() or 1, metadata={"range": (1, 256)})
+    workers: int = field(default=usable_cores(), metadata={"range": (1, 256)})
     """processes the (skills, tau) pairs are spread over (the map is the same for any number)"""
     out: str = "recordings/study"
     """directory the figures, tables and recording are written to"""

@@ -1,19 +1,20 @@
 """`lab sweep`: the paper's experiments, Table 1's grid x seeds, with every run advanced together.
 
     lab sweep [--preset paper|PRESET] [--algorithms ucb hoo ...] [--iterations N] [--seeds 0 43 ...]
-              [--skills shipped|oracle|DIR] [--executor local|ray] [--address ADDR] [--out DIR]
-              [--connect [URL] | --spawn | --serve]
+              [--skills shipped|oracle|DIR] [--workers K] [--executor local|ray] [--address ADDR]
+              [--out DIR] [--connect [URL] | --spawn | --serve]
 
 The runs are `lab.loop.paper`'s, their groups `lab.loop.sweep`'s. OUT (default
 recordings/sweep-<preset>-<skills>) holds:
 
     sweep.json               the settings; a sweep resumed in OUT must have the same results
-                             settings (the executor, its address and the progress bar
-                             may change)
+                             settings (the executor, its workers, its address and the
+                             progress bar may change)
     runs/<run>.rrd           one recording per run (frames and value maps every k-th episode)
-    checkpoints/<group>.json each group's state, every --checkpoint-every iterations: a stopped
-                             or killed sweep resumes from there, and ends with the same results
-                             as one never stopped
+    checkpoints/<group>.json each group's state, every --checkpoint-every iterations (the local
+                             executor's groups: `all`, or `part1of2`, ... with several
+                             workers): a stopped or killed sweep resumes from there, and ends
+                             with the same results as one never stopped
     results.json, results.md the results table (`lab.report.table`): each setting's final mean
                              reward, cumulative regret against the oracle's best weight and
                              best-weight estimate, mean ± std across seeds (ddof 0)
@@ -40,14 +41,17 @@ from lab.commands.settings import (
     MAX_SEED,
     MAX_THREADS,
     THREADS,
+    usable_cores,
 )
 from lab.loop.paper import PAPER_SEEDS, TABLE_1, bandits_for, table_1_specs
 from lab.loop.preferences import Preference
 from lab.record.live import LIVE_FIELDS, Live, LiveSettings
 
-NOT_RESULTS = ("executor", "address", "progress", "out", *LIVE_FIELDS)
+NOT_RESULTS = ("executor", "workers", "address", "progress", "out", *LIVE_FIELDS)
 """Settings that do not change a sweep's results: a resumed sweep may change them."""
 RAY_INSTALL = "pip install -c constraints.txt -e '.[ray]'"
+WORKERS = usable_cores()
+MAX_WORKERS = 256
 
 
 @dataclass(frozen=True)
@@ -75,11 +79,15 @@ class SweepSettings(LiveSettings, AgentSettings):
     checkpoint_every: int = field(default=100, metadata={"range": (1, MAX_ITERATIONS)})
     """iterations between two checkpoints"""
     executor: Literal["local", "ray"] = "local"
-    """local: all runs in this process; ray: a Ray task per algorithm"""
+    """local: the runs split over --workers processes on this machine; ray: a Ray task per
+    algorithm"""
+    workers: int = field(default=WORKERS, metadata={"range": (1, MAX_WORKERS)})
+    """the local executor's worker processes, each advancing its share of the runs (default:
+    every core; 1: every run in this process)"""
     address: str = ""
     """the Ray cluster to join (default: start a local Ray instance)"""
     threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})
-    """torch threads of each group"""
+    """torch threads of each group (each worker process)"""
     progress: bool = True
     """show a progress bar"""
 
@@ -170,15 +178,18 @@ def main(settings: SweepSettings) -> None:
             settings.algorithms, settings.settings, settings.seeds, settings.preset
         )
         print(f"sweep of {len(specs)} runs x {settings.iterations} iterations into {out}/")
-        jobs = groups(specs, settings.executor, out, settings, settings.results_settings())
+        jobs = groups(
+            specs, settings.executor, out, settings, settings.results_settings(), settings.workers
+        )
         try:
-            results = execute(jobs, settings.executor, settings.address, settings.progress)
+            done = execute(jobs, settings.executor, settings.address, settings.progress)
         except KeyboardInterrupt:
             print(
                 f"\nstopped; the same command resumes from the last checkpoint in {out}/checkpoints"
             )
             raise SystemExit(130) from None
-        write_results(settings, results)
+        by_name = {result.name: result for result in done}
+        write_results(settings, [by_name[spec.name] for spec in specs])
         live.hold()
 
 

@@ -1,5 +1,6 @@
-"""Running a sweep's groups to the end: in this process (local), or as Ray tasks
-(`lab.loop.ray_executor`, loaded only when asked for), under one progress bar."""
+"""Running a sweep's groups to the end: in this process (local, one group), in worker processes
+(local, several groups: `lab.loop.processes`), or as Ray tasks (`lab.loop.ray_executor`,
+loaded only when asked for), under one progress bar."""
 
 from __future__ import annotations
 
@@ -23,8 +24,12 @@ def execute(
             bar.update(t - done.get(name, 0))
             done[name] = t
 
+        if executor == "local" and len(jobs) == 1:
+            return run_group(jobs[0], advanced, bar.write)
         if executor == "local":
-            return [result for job in jobs for result in run_group(job, advanced, bar.write)]
+            from lab.loop.processes import execute_in_processes
+
+            return execute_in_processes(jobs, advanced, bar.write)
         from lab.loop.ray_executor import ray_execute  # Ray is an extra: loaded only here
 
         return ray_execute(jobs, address, advanced)

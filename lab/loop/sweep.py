@@ -1,13 +1,17 @@
 """A sweep's runs (`lab.loop.paper`'s grid x seeds) as groups, each group one `Runs`.
 
 Each group is one `lab.loop.runs.Runs`, so one batched env step and one forward pass per skill
-serve all its runs. The local executor runs one group of every run; the Ray executor runs one
-group per algorithm as a Ray task. A run's results do not depend on its group, so both give
-the same results.
+serve all its runs. The local executor splits the runs into one group per worker process
+(`lab.loop.processes`; one group of every run, in the driver, with one worker): by seed, then
+into equal parts, so that runs sharing a seed, which share their layouts and most of their
+frames, stay together. The Ray executor runs one group per algorithm as a Ray task. A run's
+results do not depend on its group, so every executor and every number of workers gives the
+same results.
 
 A group checkpoints its state (`Runs.state_dict`) to DIR/checkpoints/<group>.json every
-`checkpoint_every` iterations, and resumes from there: from its own checkpoint, or from its
-runs' entries in the checkpoints another executor's groups left.
+`checkpoint_every` iterations. Each run resumes from its latest checkpointed state, whichever
+group saved it (`saved_runs`): a sweep may be resumed by another executor, or with another
+number of workers; runs saved at different iterations go into different groups.
 """
 
 from __future__ import annotations
@@ -65,35 +69,58 @@ def groups(
     directory: Path,
     settings: GroupSettings,
     config: dict[str, Any],
+    workers: int = 1,
 ) -> list[Group]:
-    """Local: one group of every run. Ray: a group per algorithm."""
+    """Local: `workers` groups of equal size, the runs ordered by seed (one group, "all", for one
+    worker). Ray: a group per algorithm. Runs checkpointed at different iterations go into
+    groups of their own (named GROUP.at<t>)."""
     if executor == "local":
-        return [Group("all", tuple(specs), directory, settings, config)]
-    algorithms = dict.fromkeys(spec.bandit for spec in specs)
-    return [
-        Group(name, tuple(s for s in specs if s.bandit == name), directory, settings, config)
-        for name in algorithms
-    ]
+        by_seed = sorted(specs, key=lambda spec: spec.seed)
+        parts = min(workers, len(specs))
+        cuts = [round(k * len(specs) / parts) for k in range(parts + 1)]
+        named = {
+            "all" if parts == 1 else f"part{k + 1}of{parts}": by_seed[cuts[k] : cuts[k + 1]]
+            for k in range(parts)
+        }
+    else:
+        algorithms = dict.fromkeys(spec.bandit for spec in specs)
+        named = {name: [s for s in specs if s.bandit == name] for name in algorithms}
+    saved = saved_runs(directory / "checkpoints")
+    made = []
+    for name, part in named.items():
+        at: dict[int, list[RunSpec]] = {}
+        for spec in part:
+            at.setdefault(saved[spec.name][0] if spec.name in saved else 0, []).append(spec)
+        for t, runs in sorted(at.items()):
+            label = name if len(at) == 1 else f"{name}.at{t}"
+            made.append(Group(label, tuple(runs), directory, settings, config))
+    return made
+
+
+def saved_runs(checkpoints: Path) -> dict[str, tuple[int, dict[str, Any]]]:
+    """Each run's latest checkpointed iteration and state, over every group's checkpoint."""
+    found: dict[str, tuple[int, dict[str, Any]]] = {}
+    for path in sorted(checkpoints.glob("*.json")):
+        state = json.loads(path.read_text())
+        for run in state["runs"]:
+            if state["t"] > found.get(run["name"], (-1, None))[0]:
+                found[run["name"]] = (state["t"], run)
+    return found
 
 
 def saved_state(group: Group) -> dict[str, Any] | None:
-    """The state a group resumes from: its checkpoint, or its runs' entries in other groups'
-    checkpoints (a sweep resumed by another executor), or None to start afresh."""
-    if group.checkpoint.exists():
-        return json.loads(group.checkpoint.read_text())
+    """The state a group resumes from (its runs' latest checkpointed states), or None to start
+    afresh."""
+    found = saved_runs(group.checkpoint.parent)
     names = [spec.name for spec in group.specs]
-    found: dict[str, tuple[int, dict[str, Any]]] = {}
-    for path in sorted(group.checkpoint.parent.glob("*.json")):
-        state = json.loads(path.read_text())
-        found |= {run["name"]: (state["t"], run) for run in state["runs"] if run["name"] in names}
-    if not found:
+    if not any(name in found for name in names):
         return None
-    at = {t for t, _ in found.values()}
-    if len(found) < len(names) or len(at) > 1:
+    at = {found[name][0] if name in found else 0 for name in names}
+    if len(at) > 1:
         raise ValueError(
             f"the checkpoints in {group.checkpoint.parent} hold the runs of group {group.name} "
-            f"at different iterations ({', '.join(map(str, sorted(at)))}, or none): resume "
-            "with the executor that made them"
+            f"at different iterations ({', '.join(map(str, sorted(at)))}): resume the sweep "
+            "with the same command, whose groups keep them apart"
         )
     return {"t": at.pop(), "runs": [found[name][1] for name in names]}
 
