@@ -17,8 +17,8 @@ from conftest import STOPPED
 
 from lab.cli import main
 from lab.commands.sweep import SweepSettings
-from lab.loop.paper import TABLE_1
-from lab.loop.sweep import saved_runs
+from lab.loop.paper import TABLE_1, table_1_specs
+from lab.loop.sweep import parts, saved_runs
 from lab.record.reader import read_run, recording_id
 
 SMALL = [
@@ -134,7 +134,7 @@ def test_a_stopped_sweep_resumes_to_the_same_results(
         assert "the same command resumes from the last checkpoint" in stdout
         assert "Traceback" not in stderr, stderr
     stopped_at = checkpointed(out)
-    assert stopped_at and all(0 < t < 50 for t in stopped_at.values()), stopped_at
+    assert len(stopped_at) == 8 and min(stopped_at.values()) < 50, stopped_at  # mid-way
     ids = {path.name: recording_id(path) for path in (out / "runs").glob("*.rrd")}
     assert sweep(out, *resume_with) == uninterrupted
     run = read_run(next((out / "runs").glob("hoo-*.rrd")))
@@ -275,3 +275,18 @@ def test_a_sweeps_preset_is_canonical_and_names_its_directory():
             SweepSettings(preset=preset)
     with pytest.raises(ValueError, match="contextual, and none of --algorithms ucb hoo"):
         SweepSettings(preset="contextual-positive", algorithms=("ucb", "hoo"))
+
+
+@pytest.mark.parametrize("k", [2, 3, 8, 200])
+def test_the_local_parts_hold_every_run_once_and_keep_each_bandits_runs_together(k):
+    specs = table_1_specs(tuple(TABLE_1), 5, (0, 43, 51, 79, 101))
+    found = parts(specs, k)
+    assert len(found) == k
+    assert sorted(s.name for part in found for s in part) == sorted(s.name for s in specs)
+    if k <= 8:  # one part per algorithm or more: HOO's and Zooming's new weights apart
+        homes = {
+            bandit: {i for i, part in enumerate(found) for s in part if s.bandit == bandit}
+            for bandit in TABLE_1
+        }
+        assert all(len(home) == 1 for home in homes.values()), homes
+        assert homes["hoo"] != homes["zooming"]

@@ -82,8 +82,8 @@ class SweepSettings(LiveSettings, AgentSettings):
     """local: the runs split over --workers processes on this machine; ray: a Ray task per
     algorithm"""
     workers: int = field(default=WORKERS, metadata={"range": (1, MAX_WORKERS)})
-    """the local executor's worker processes, each advancing its share of the runs (default:
-    every core; 1: every run in this process)"""
+    """the local executor's worker processes, each advancing its share of the runs; 1: every
+    run in this process (the default is the cores this process may use)"""
     address: str = ""
     """the Ray cluster to join (default: start a local Ray instance)"""
     threads: int = field(default=THREADS, metadata={"range": (1, MAX_THREADS)})

@@ -13,15 +13,16 @@ from lab.loop.sweep import Group, run_group
 def execute(
     jobs: list[Group], executor: str, address: str = "", progress: bool = True
 ) -> list[RunResult]:
-    """Every group run to the end by the executor, with one progress bar over all iterations;
-    every run's results, in the groups' order."""
-    total = sum(job.settings.iterations for job in jobs)
+    """Every group run to the end by the executor, with one progress bar over every run's
+    episodes; every run's results, in the groups' order."""
+    total = sum(job.settings.iterations * len(job.specs) for job in jobs)
+    runs = {job.name: len(job.specs) for job in jobs}
     done: dict[str, int] = {}
-    runs = sum(len(job.specs) for job in jobs)
-    with tqdm(total=total, disable=not progress, unit="it", desc=f"{runs} runs") as bar:
+    desc = f"{sum(runs.values())} runs"
+    with tqdm(total=total, disable=not progress, unit=" episodes", desc=desc) as bar:
 
         def advanced(name: str, t: int) -> None:
-            bar.update(t - done.get(name, 0))
+            bar.update((t - done.get(name, 0)) * runs[name])
             done[name] = t
 
         if executor == "local" and len(jobs) == 1:

@@ -2,11 +2,11 @@
 
 Each group is one `lab.loop.runs.Runs`, so one batched env step and one forward pass per skill
 serve all its runs. The local executor splits the runs into one group per worker process
-(`lab.loop.processes`; one group of every run, in the driver, with one worker): by seed, then
-into equal parts, so that runs sharing a seed, which share their layouts and most of their
-frames, stay together. The Ray executor runs one group per algorithm as a Ray task. A run's
-results do not depend on its group, so every executor and every number of workers gives the
-same results.
+(`lab.loop.processes`; one group of every run, in the driver, with one worker), of about equal
+cost, each algorithm's runs together where it can (`parts`): runs of one continuous bandit
+choose the same new weights, which the truth then plays once. The Ray executor runs one group
+per algorithm as a Ray task. A run's results do not depend on its group, so every executor and
+every number of workers gives the same results.
 
 A group checkpoints its state (`Runs.state_dict`) to DIR/checkpoints/<group>.json every
 `checkpoint_every` iterations. Each run resumes from its latest checkpointed state, whichever
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+import bandits
 import lab
 import skills
 from lab.loop.results import RunResult
@@ -63,6 +64,12 @@ class Group:
         return self.directory / "checkpoints" / f"{self.name}.json"
 
 
+CONTINUOUS_COST = 3
+"""A continuous bandit's run costs about this many of another's: the weights it chooses are
+new, and the truth plays each new weight on every layout (measured: HOO and Zooming, 100
+iterations of the paper's sweep, about 3x)."""
+
+
 def groups(
     specs: list[RunSpec],
     executor: str,
@@ -71,17 +78,14 @@ def groups(
     config: dict[str, Any],
     workers: int = 1,
 ) -> list[Group]:
-    """Local: `workers` groups of equal size, the runs ordered by seed (one group, "all", for one
-    worker). Ray: a group per algorithm. Runs checkpointed at different iterations go into
-    groups of their own (named GROUP.at<t>)."""
-    if executor == "local":
-        by_seed = sorted(specs, key=lambda spec: spec.seed)
-        parts = min(workers, len(specs))
-        cuts = [round(k * len(specs) / parts) for k in range(parts + 1)]
-        named = {
-            "all" if parts == 1 else f"part{k + 1}of{parts}": by_seed[cuts[k] : cuts[k + 1]]
-            for k in range(parts)
-        }
+    """Local: `workers` parts of about equal cost (`parts`; one group, "all", for one worker).
+    Ray: a group per algorithm. Runs checkpointed at different iterations go into groups of
+    their own (named GROUP.at<t>)."""
+    if executor == "local" and min(workers, len(specs)) == 1:
+        named = {"all": specs}
+    elif executor == "local":
+        found = parts(specs, min(workers, len(specs)))
+        named = {f"part{k + 1}of{len(found)}": part for k, part in enumerate(found)}
     else:
         algorithms = dict.fromkeys(spec.bandit for spec in specs)
         named = {name: [s for s in specs if s.bandit == name] for name in algorithms}
@@ -95,6 +99,30 @@ def groups(
             label = name if len(at) == 1 else f"{name}.at{t}"
             made.append(Group(label, tuple(runs), directory, settings, config))
     return made
+
+
+def parts(specs: list[RunSpec], k: int) -> list[list[RunSpec]]:
+    """The runs in k parts of about equal cost, each algorithm's runs kept together where that
+    leaves enough pieces (its runs choose alike, so the truth plays each of their new weights
+    once): pieces are the algorithms' runs, the costliest halved (by seed) while there are
+    fewer than k; then each piece, costliest first, joins the cheapest part so far."""
+
+    def cost(piece: list[RunSpec]) -> int:
+        return sum(CONTINUOUS_COST if s.bandit in bandits.CONTINUOUS else 1 for s in piece)
+
+    algorithms = dict.fromkeys(spec.bandit for spec in specs)
+    pieces = [[s for s in specs if s.bandit == name] for name in algorithms]
+    while len(pieces) < k:
+        largest = max((p for p in pieces if len(p) > 1), key=cost)
+        pieces.remove(largest)
+        by_seed = sorted(largest, key=lambda spec: spec.seed)
+        half = len(by_seed) // 2
+        pieces += [by_seed[:half], by_seed[half:]]
+    made: list[list[RunSpec]] = [[] for _ in range(k)]
+    for piece in sorted(pieces, key=cost, reverse=True):
+        min(made, key=cost).extend(piece)
+    order = {spec.name: i for i, spec in enumerate(specs)}
+    return [sorted(part, key=lambda spec: order[spec.name]) for part in made]
 
 
 def saved_runs(checkpoints: Path) -> dict[str, tuple[int, dict[str, Any]]]:
