@@ -4,7 +4,7 @@ process of its own, started afresh (`spawn`: no torch state is forked), results 
 The driver (this process) starts the workers, then opens the truth once, so that a truth not
 yet in the cache is computed once, not once per worker; the workers import torch meanwhile and
 open the truth from the cache when told to go. They tell their progress, their results or their
-failure through one queue.
+failure through one queue. Each runs torch and BLAS on the sweep's `--threads` threads.
 
 Nothing of a sweep outlives its driver: each worker asks Linux to SIGKILL it when the driver
 dies (PR_SET_PDEATHSIG: a driver killed by SIGKILL too), and a driver that stops (Ctrl-C, a
@@ -14,6 +14,7 @@ recordings as a one-process sweep does; the same command resumes from the checkp
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import multiprocessing
 import os
@@ -22,7 +23,7 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from multiprocessing.synchronize import Event
 from typing import Any
 
@@ -31,6 +32,7 @@ from lab.loop.results import RunResult
 from lab.loop.sweep import Group, run_group
 
 PR_SET_PDEATHSIG = 1
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 TELL_EVERY_S = 0.25
 """How often a worker tells its progress (and at its last iteration)."""
 POLL_S = 0.25
@@ -53,8 +55,9 @@ def execute_in_processes(
         )
         for job in jobs
     ]
-    for worker in workers:
-        worker.start()
+    with blas_threads(jobs[0].settings.threads):
+        for worker in workers:
+            worker.start()
     finished: dict[str, list[RunResult]] = {}
     try:
         settings = jobs[0].settings
@@ -76,6 +79,21 @@ def execute_in_processes(
     finally:
         stop(workers, at_once=len(finished) < len(jobs))
     return [result for job in jobs for result in finished[job.name]]
+
+
+@contextlib.contextmanager
+def blas_threads(threads: int) -> Iterator[None]:
+    """Processes started in the block run BLAS (numpy's linear algebra: LinUCB, LinTS) on
+    `threads` threads, as torch, unless the environment says otherwise: a BLAS of one thread per
+    core in each worker would oversubscribe the cores, and OpenBLAS's threads spin when they do.
+    """
+    told = {name: str(threads) for name in BLAS_THREADS if name not in os.environ}
+    os.environ.update(told)
+    try:
+        yield
+    finally:
+        for name in told:
+            del os.environ[name]
 
 
 def check_alive(workers: list[multiprocessing.Process], finished: dict[str, Any]) -> None:
