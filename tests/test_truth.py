@@ -15,9 +15,11 @@ from lab.commands import agent
 from lab.env.game import N_OBJECTS, episode_returns
 from lab.env.vector import AutoresetMode, CollectVectorEnv
 from lab.loop import truth as truth_module
+from lab.loop.greedy import Composed, first_max
 from lab.loop.preferences import Preference
 from lab.loop.sources import SKILLS, DQNSkills, load_source
 from lab.loop.truth import GRID, Play, Truth
+from lab.oracle.exact import greedy_returns
 
 ORACLE = load_source("oracle")
 PAPER = Preference("paper", 0)
@@ -215,3 +217,81 @@ def test_a_damaged_cache_is_computed_again_never_trusted(tmp_path, damage) -> No
     np.testing.assert_array_equal(
         third.curve(PAPER.values(), 0.1), truth.curve(PAPER.values(), 0.1)
     )
+
+
+def played_by_greedy_returns(truth: Truth, w: np.ndarray) -> np.ndarray:
+    """Each layout's outcomes [layouts, 7] at weights w, the straightforward way: the rule's
+    composition of the whole value maps, played by the public `greedy_returns`."""
+    q = skills.composition(truth.play.rule)(truth.maps, w, truth.tau)
+    _, steps, got = greedy_returns(q, truth.layouts, np.zeros(N_OBJECTS), max_steps=truth.max_steps)
+    out = np.zeros((len(truth.layouts), N_OBJECTS + 1))
+    out[np.flatnonzero(got >= 0), got[got >= 0]] = 1.0
+    out[:, N_OBJECTS] = steps
+    return out
+
+
+FAST_CASES = {
+    "oracle, eq9, two skills": ("oracle", SKILLS, "eq9", 1000),
+    "oracle, max-weighted, two skills": ("oracle", SKILLS, "max-weighted", 1000),
+    "oracle, eq9, three skills": ("oracle", (*SKILLS, "blue_circle"), "eq9", 1000),
+    "oracle, max-weighted, three skills": (
+        "oracle",
+        (*SKILLS, "blue_circle"),
+        "max-weighted",
+        1000,
+    ),
+    "oracle, eq9, cut short at 6 steps": ("oracle", SKILLS, "eq9", 6),
+    "shipped, eq9, two skills": ("shipped", SKILLS, "eq9", 1000),
+    "shipped, max-weighted, two skills": ("shipped", SKILLS, "max-weighted", 1000),
+}
+
+
+@pytest.mark.parametrize("case", FAST_CASES)
+def test_the_fast_greedy_play_gives_the_straightforward_outcomes_bit_for_bit(case: str) -> None:
+    """`lab.loop.greedy` against `greedy_returns` on the public rule's composition: the grid's
+    weights (0 and 1 among them) and new random ones, each layout's outcome and the means."""
+    spec, names, rule, max_steps = FAST_CASES[case]
+    truth = Truth(load_source(spec, names=names), 400, max_steps, play=Play(rule=rule))
+    rng = np.random.default_rng(3)
+    new = rng.dirichlet(np.ones(len(names)), 6)
+    new[0] = np.eye(len(names))[-1] * 3e-5 + np.eye(len(names))[0] * (1 - 3e-5)
+    truth.prepare(new)  # together, as a run's iteration asks
+    fast = [truth.per_layout(w) for w in (*truth.weights[::5], *new)]
+    means = [np.append(*truth.outcomes(w)) for w in (*truth.weights[::5], *new)]
+    for w, outcomes, mean in zip((*truth.weights[::5], *new), fast, means, strict=True):
+        expected = played_by_greedy_returns(truth, w)  # truth.maps: every cell, visited ones kept
+        np.testing.assert_array_equal(outcomes, expected)
+        np.testing.assert_array_equal(mean, expected.sum(axis=0) / len(truth.layouts))
+    if rule == "max-weighted" or max_steps < 10:  # games in a cycle, or cut short, were played
+        assert any((outcomes[:, -1] == max_steps).any() for outcomes in fast)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("rule", list(skills.RULES))
+@pytest.mark.parametrize("n_skills", [2, 3, 6])
+def test_the_greedy_actions_are_the_argmax_of_the_public_rule(dtype, rule, n_skills) -> None:
+    """Ties, weights of 0, a huge Q / tau, and an inf or nan Q in some games: the same actions
+    as `np.argmax` of `skills.compose` / `skills.max_weighted`, game by game."""
+    rng = np.random.default_rng(n_skills)
+    ws = rng.dirichlet(np.ones(n_skills), 7)
+    ws[0] = np.eye(n_skills)[0]
+    ws[1, 0] = 0.0
+    q = rng.normal(size=(n_skills, 5000, 5)).round(1).astype(dtype)  # rounded: many ties
+    q[:, ::7, 4] = q[:, ::7, 2]
+    q[:, 1::97] *= 1e4
+    weight = rng.integers(0, len(ws), 5000)
+    composed = Composed(ws, rule, 0.05)
+    public = skills.composition(rule)
+    for special in (None, np.inf, -np.inf, np.nan):
+        if special is not None:
+            q[rng.integers(0, n_skills), rng.integers(0, 5000, 3), rng.integers(0, 5, 3)] = special
+        with np.errstate(invalid="ignore", over="ignore"):
+            expected = public(q, ws[weight].T, 0.05).argmax(axis=-1)
+            np.testing.assert_array_equal(composed.actions(q, weight), expected)
+
+
+def test_first_max_takes_the_first_of_tied_actions_as_argmax_does() -> None:
+    values = np.array(
+        [[1.0, 2.0, 2.0, 0.0, 2.0], [0.0, 0.0, 0.0, 0.0, 0.0], [-1, -2, -3, -4, -0.5]]
+    )
+    np.testing.assert_array_equal(first_max(values.T.copy()), values.argmax(axis=1))

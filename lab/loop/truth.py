@@ -1,11 +1,12 @@
 """The truth about the skills a run composes: mu(w), the exact expected return of weights w, for
 the policy the run actually plays, with its standard error and the weights tied for best.
 
-`Truth` takes the skills' value maps of `n_layouts` fixed random layouts (`ValueMaps`, kept on
-disk), and for any weight vector w on the simplex (two skills: (w, 1 - w), w the first skill's
-weight) composes them by the run's rule (Eq. 9, or the original code's max-weighted rule) and
-plays the composed policy on every layout exactly: the
-greedy policy step by step (`lab.oracle.greedy_returns`), the Boltzmann policy as an absorbing
+`Truth` takes the skills' value maps of `n_layouts` fixed random layouts
+(`lab.loop.value_maps.ValueMaps`, kept on disk), and for any weight vector w on the simplex
+(two skills: (w, 1 - w), w the first skill's weight) composes them by the run's rule (Eq. 9,
+or the original code's max-weighted rule) and plays the composed policy on every layout
+exactly: the greedy policy step by step (`lab.loop.greedy`: the episodes of
+`lab.oracle.greedy_returns`, bit for bit, faster), the Boltzmann policy as an absorbing
 Markov chain (`lab.oracle.boltzmann_outcomes`). It is tabulated at the weights of
 `weight_grid`: w = 0, 0.01, ..., 1 for two skills, the simplex grid of step 0.1 (the finite
 bandits' arms) for more. Learned skills' maps are computed only at the cells the greedy policy
@@ -25,7 +26,6 @@ their centre. On a plateau the best weight is that set, not argmax.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import os
@@ -38,16 +38,11 @@ import numpy as np
 
 import skills
 from bandits.arms import weight_grid as simplex_grid
-from lab.env.game import (
-    FREE_CELLS,
-    N_ACTIONS,
-    N_FREE,
-    N_OBJECTS,
-    draw_layouts,
-    random_layouts,
-)
+from lab.env.game import N_OBJECTS, random_layouts
+from lab.loop.greedy import Greedy, totals
 from lab.loop.sources import SkillSource
-from lab.oracle.exact import boltzmann_outcomes, greedy_returns
+from lab.loop.value_maps import Cache, ValueMaps
+from lab.oracle.exact import boltzmann_outcomes
 from skills.compose import check_tau
 
 GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
@@ -74,8 +69,6 @@ or one weight on all of them (with 2,048 layouts a batch the start-up's peak was
 in the same time)."""
 POLICIES = ("greedy", "boltzmann")
 CACHE_FORMAT = 2
-CELLS_AT_ONCE = 256
-"""Cells whose frames are drawn and passed through the skills at once."""
 
 
 @dataclass(frozen=True)
@@ -176,9 +169,11 @@ class Truth:
         self.policy_tau = play.tau if play.tau is not None else source.tau
         self._rule = skills.composition(play.rule)
         key = {"source": source.describe(), "names": source.names, "layouts": n_layouts}
+        key |= {"format": CACHE_FORMAT, "seed": TRUTH_SEED}
         self._cache = Cache(cache, key) if cache is not None else None
         self._say, self._start = say, time.monotonic()
         self.value_maps = ValueMaps(source, self.layouts, self._cache)
+        self._greedy = Greedy(self.value_maps, play.rule, self.tau, max_steps)
         if not self.value_maps.loaded:
             kept = f", then kept in {self._cache.directory.parent}" if self._cache else ""
             say(
@@ -232,17 +227,12 @@ class Truth:
     def _play(self, ws: np.ndarray) -> Iterator[tuple[slice, np.ndarray]]:
         """Each part of the layouts (`GAMES_AT_ONCE` games of them) and its outcomes at each
         weight vector of `ws` [K, n_skills]: [K, part, 7]; the greedy policy plays every weight
-        at once, so that the cells it visits first are computed together."""
-        size = max(1, GAMES_AT_ONCE // len(ws))
-        for start in range(0, len(self.layouts), size):
-            part = slice(start, min(start + size, len(self.layouts)))
+        at once (`lab.loop.greedy`), so that the cells it visits first are computed together."""
+        for part in self._parts(len(ws)):
             layouts = self.layouts[part]
             out = np.zeros((len(ws), len(layouts), N_OBJECTS + 1))
             if self.play.policy == "greedy":
-                composed = functools.partial(self._composed_at, ws, start, len(layouts))
-                zeros = np.zeros(N_OBJECTS)
-                games = np.tile(layouts, (len(ws), 1))
-                _, steps, got = greedy_returns(composed, games, zeros, max_steps=self.max_steps)
+                steps, got = self._greedy.outcomes(ws, part)
                 flat = out.reshape(-1, N_OBJECTS + 1)
                 picked = got >= 0
                 flat[np.flatnonzero(picked), got[picked]] = 1.0
@@ -255,22 +245,25 @@ class Truth:
                     out[k, :, :N_OBJECTS], out[k, :, N_OBJECTS] = shares, steps
             yield part, out
 
-    def _composed_at(
-        self, ws: np.ndarray, first: int, size: int, games: np.ndarray, cells: np.ndarray
-    ) -> np.ndarray:
-        """The composed Q-values [k, 5] of games `games` at free cells `cells`: game g plays
-        weights ws[g // size] on layout first + g % size."""
-        k, layout = np.divmod(games, size)
-        return self._rule(self.value_maps.at(first + layout, cells), ws[k].T, self.tau)
+    def _parts(self, n_weights: int) -> Iterator[slice]:
+        """The parts of the layouts that `n_weights` weights are played on together."""
+        size = max(1, GAMES_AT_ONCE // n_weights)
+        for start in range(0, len(self.layouts), size):
+            yield slice(start, min(start + size, len(self.layouts)))
 
     def prepare(self, weights: Iterable[float | Iterable[float]]) -> None:
         """Play every weight not seen yet on all layouts (together)."""
         keys = {weight_key(self.vector(w)) for w in weights}
         new = sorted(keys - self._means.keys())
         if new:
+            ws = np.array(new, dtype=np.float64)
             sums = np.zeros((len(new), N_OBJECTS + 1))
-            for _, outcomes in self._play(np.array(new, dtype=np.float64)):
-                sums += outcomes.sum(axis=1)
+            if self.play.policy == "greedy":  # the same sums, of integers: exact in any order
+                for part in self._parts(len(ws)):
+                    sums += totals(*self._greedy.outcomes(ws, part), len(ws))
+            else:
+                for _, outcomes in self._play(ws):
+                    sums += outcomes.sum(axis=1)
             self._means.update(zip(new, sums / len(self.layouts), strict=True))
 
     def outcomes(self, w: float | Iterable[float]) -> tuple[np.ndarray, float]:
@@ -351,100 +344,7 @@ class Truth:
         )
 
 
-class ValueMaps:
-    """The skills' Q-values at the cells of the truth's layouts [n_skills, layouts, 58, 5],
-    computed where asked for (`at`, `everywhere`) from sources whose Q is per cell
-    (`SkillSource.per_cell`: a frame through each network), all at once from the others; what
-    is computed is kept in the cache (`keep`) and read back."""
-
-    def __init__(self, source: SkillSource, layouts: np.ndarray, cache: Cache | None) -> None:
-        self.source, self.layouts, self._cache = source, layouts, cache
-        values = cache.load("maps") if cache else None
-        known = cache.load("known") if cache else None
-        shape = (len(layouts), N_FREE)
-        self.loaded = values is not None and known is not None and known.shape == shape
-        if self.loaded:
-            self.values, self.known = values, known
-        else:  # a learned skill's values are filled in cell by cell; the others' all at once
-            self.known = np.zeros(shape, dtype=bool)
-            n_skills = len(source.names) if source.per_cell else 0
-            self.values = np.zeros((n_skills, *shape, N_ACTIONS), np.float32)
-        self._kept = int(self.known.sum()) if self.loaded else 0
-
-    def at(self, rows: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """The Q-values [n_skills, k, 5] of layouts `rows` [k] with the agent on free cells
-        `cells` [k] (indices into `FREE_CELLS`), computing those not known yet."""
-        missing = ~self.known[rows, cells]
-        if missing.any() and not self.source.per_cell:
-            self.values = self.source.maps(self.layouts)
-            self.known[:] = True
-        elif missing.any():
-            pairs = np.unique(np.stack([rows[missing], cells[missing]], axis=1), axis=0)
-            for start in range(0, len(pairs), CELLS_AT_ONCE):
-                r, c = pairs[start : start + CELLS_AT_ONCE].T
-                states = self.layouts[r].copy()
-                states[:, 0] = FREE_CELLS[c]
-                self.values[:, r, c] = self.source.q(draw_layouts(states), states)
-                self.known[r, c] = True
-        return self.values[:, rows, cells]
-
-    def everywhere(self) -> np.ndarray:
-        """Every cell's Q-values [n_skills, layouts, 58, 5]."""
-        if not self.known.all():
-            rows, cells = np.nonzero(~self.known)
-            self.at(rows, cells)
-            self.keep()
-        return self.values
-
-    def keep(self) -> None:
-        """Save what is known to the cache, if it knows more than the cache holds."""
-        known = int(self.known.sum())
-        if self._cache and known > self._kept:
-            self._cache.save("maps", self.values)
-            self._cache.save("known", self.known)
-            self._kept = known
-
-
 def weight_key(w: np.ndarray) -> tuple[float, ...]:
     """A weight vector as the outcome table keys it: each weight to 12 significant digits, so
     that w and a float-noise copy share a row while a weight of 1e-40 stays apart from 0."""
     return tuple(float(f"{float(v):.12g}") for v in w)
-
-
-class Cache:
-    """Arrays kept on disk under a key (the skills, their hashes and the settings), each beside
-    the SHA-256 of its bytes: written to temporaries and renamed, and read back only if whole and
-    its bytes hash to what was kept (anything else is computed again, never trusted)."""
-
-    def __init__(self, directory: Path, key: dict) -> None:
-        digest = hashlib.sha256(
-            json.dumps({**key, "format": CACHE_FORMAT, "seed": TRUTH_SEED}, sort_keys=True).encode()
-        ).hexdigest()[:24]
-        self.directory = Path(directory) / digest
-
-    def load(self, name: str) -> np.ndarray | None:
-        try:
-            array = np.load(self.directory / f"{name}.npy", allow_pickle=False)
-            kept = (self.directory / f"{name}.sha256").read_text()
-        except (OSError, ValueError, EOFError):
-            return None
-        return array if checksum(array) == kept else None
-
-    def save(self, name: str, array: np.ndarray) -> None:
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            partial = self.directory / f"{name}.partial.npy"
-            np.save(partial, array, allow_pickle=False)
-            os.replace(partial, self.directory / f"{name}.npy")
-            digest = self.directory / f"{name}.sha256.partial"
-            digest.write_text(checksum(array))
-            os.replace(digest, self.directory / f"{name}.sha256")
-        except OSError:
-            pass  # no cache: the next start-up computes it again
-
-
-def checksum(array: np.ndarray) -> str:
-    """The SHA-256 of an array's dtype, shape and bytes."""
-    digest = hashlib.sha256(f"{array.dtype.str}{array.shape}".encode())
-    digest.update(np.ascontiguousarray(array).data)
-    return digest.hexdigest()
