@@ -18,6 +18,10 @@ Every bandit also has ``info(context=None)`` (plain arrays for recording: counts
 the HOO tree, Zooming's active arms, per-arm linear estimates) and ``best_weight(context=None)``
 (the best-weight estimate); neither consumes randomness. Bad parameters, contexts, weights and
 rewards raise ValueError naming the value.
+
+``bandits.Batch(list_of_bandits)`` advances many bandits together (``batch.select(contexts)``
+-> weights [n_runs, n_skills], ``batch.update(weights, rewards, contexts)``), each run's
+choices exactly those of its bandit alone (``bandits.batch``).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from bandits._core import TIE_RULES, TIE_TOL, Bandit
+from bandits.batch import Batch
 from bandits.exp3 import Exp3
 from bandits.hoo import HOO
 from bandits.linear import LinTS, LinUCB
@@ -47,6 +52,7 @@ __all__ = [
     "TIE_TOL",
     "UCB",
     "Bandit",
+    "Batch",
     "Exp3",
     "LinTS",
     "LinUCB",

@@ -23,6 +23,7 @@ import abc
 import copy
 import math
 import numbers
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -31,6 +32,7 @@ TIE_TOL = 1e-12
 """Relative tolerance within which two scores count as tied (see the module docstring)."""
 
 TIE_RULES = ("random", "first", "last")
+LARGEST = float(np.finfo(float).max)
 STATE_FORMAT = 1
 
 
@@ -92,13 +94,6 @@ def check_reward(reward: Any) -> float:
 # ----------------------------------------------------------------------------- shared helpers
 
 
-def tie_threshold(best: float) -> float:
-    """Scores ``>=`` this value tie with ``best`` (the maximum of the scores)."""
-    if best == math.inf:
-        return math.inf
-    return best - TIE_TOL * max(1.0, abs(best))
-
-
 def break_tie(n_tied: int, rng: np.random.Generator, ties: str) -> int:
     """Position (0 .. n_tied - 1) of the winner among ``n_tied`` tied candidates, in order."""
     if n_tied == 1 or ties == "first":
@@ -108,10 +103,43 @@ def break_tie(n_tied: int, rng: np.random.Generator, ties: str) -> int:
     return int(rng.integers(n_tied))
 
 
+def tie_thresholds(best: np.ndarray) -> np.ndarray:
+    """Per entry of ``best`` (a maximum of scores): scores ``>=`` this value tie with it,
+    ``best - TIE_TOL * max(1, |best|)``, and ``+inf`` for ``+inf`` (the scale is capped at the
+    largest float, so that ``inf - TIE_TOL * inf`` never arises)."""
+    scale = np.minimum(np.maximum(np.abs(best), 1.0), LARGEST)
+    return best - TIE_TOL * scale
+
+
+def argmax_rows(
+    values: np.ndarray, rngs: Sequence[np.random.Generator], ties: Sequence[str]
+) -> np.ndarray:
+    """Per row of ``values`` (runs x candidates): the index of the row's maximum, ties (see
+    ``TIE_TOL``) broken by that row's ``ties`` rule with that row's generator (drawn only for
+    the rows with a random tie, as ``argmax_tied`` draws)."""
+    tied = values >= tie_thresholds(values.max(axis=1))[:, None]
+    n_tied = tied.sum(axis=1)
+    choices = tied.argmax(axis=1)
+    for row in np.flatnonzero(n_tied > 1):
+        if ties[row] != "first":
+            position = break_tie(int(n_tied[row]), rngs[row], ties[row])
+            choices[row] = np.flatnonzero(tied[row])[position]
+    return choices
+
+
 def argmax_tied(values: np.ndarray, rng: np.random.Generator, ties: str) -> int:
     """Index of the maximum of ``values``, ties (see ``TIE_TOL``) broken by the ``ties`` rule."""
-    tied = np.flatnonzero(values >= tie_threshold(float(values.max())))
-    return int(tied[break_tie(tied.size, rng, ties)])
+    return int(argmax_rows(values[None], (rng,), (ties,))[0])
+
+
+def draw_rows(p: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+    """Per row of probabilities ``p`` (runs x arms): an index drawn with those probabilities,
+    exactly as ``rng.choice(n_arms, p=row)`` draws it (one uniform from the row's generator,
+    then the first index whose cumulative probability exceeds it)."""
+    cdf = np.cumsum(p, axis=1)
+    cdf /= cdf[:, -1:]
+    uniform = np.array([rng.random() for rng in rngs])
+    return (cdf <= uniform[:, None]).sum(axis=1)
 
 
 def means_of(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -185,11 +213,7 @@ class Bandit(abc.ABC):
     def select(self, context: Any = None) -> np.ndarray:
         """Choose the next weight vector: shape ``(n_skills,)``, ``w >= 0``, ``sum(w) == 1``."""
         x = self._check_context(context)
-        if self._pending is not None:
-            raise ValueError(
-                f"select() called again before update(); the pending selection is "
-                f"w={self._pending_w.tolist()}: select and update must alternate"
-            )
+        self._check_select()
         choice = self._choose(x)
         self._pending = choice
         self._pending_context = x
@@ -199,6 +223,23 @@ class Bandit(abc.ABC):
     def update(self, w: Any, reward: Any, context: Any = None) -> None:
         """Learn from ``reward`` for the pending selection ``w`` (made with ``context``)."""
         x = self._check_context(context)
+        r = self._check_update(w, reward, x)
+        self._learn(self._pending, r, x)
+        self.t += 1
+        self._pending = None
+        self._pending_context = None
+
+    def _check_select(self) -> None:
+        """ValueError unless a selection may be made now (none is pending)."""
+        if self._pending is not None:
+            raise ValueError(
+                f"select() called again before update(); the pending selection is "
+                f"w={self._pending_w.tolist()}: select and update must alternate"
+            )
+
+    def _check_update(self, w: Any, reward: Any, x: np.ndarray | None) -> float:
+        """The reward as a float, or ValueError unless ``w`` and the validated context ``x``
+        are the pending selection's and ``reward`` is a finite number."""
         if self._pending is None:
             raise ValueError("update() called without a pending selection; call select() first")
         expected = self._pending_w
@@ -220,11 +261,7 @@ class Bandit(abc.ABC):
                 "update() got a context different from the one given to select(); "
                 "pass the same context to both"
             )
-        r = check_reward(reward)
-        self._learn(self._pending, r, x)
-        self.t += 1
-        self._pending = None
-        self._pending_context = None
+        return check_reward(reward)
 
     def _check_context(self, context: Any) -> np.ndarray | None:
         if not self.takes_context:
@@ -295,6 +332,46 @@ class Bandit(abc.ABC):
         self._load(state["state"])
         pending = self._pending
         self._pending_w = np.zeros(0) if pending is None else self._weight_of(pending).copy()
+
+    # -- many bandits of one class together (``bandits.batch``) -----------------------------
+
+    batch_arrays: ClassVar[tuple[str, ...]] = ()
+    """The attributes (numpy arrays) a batch stacks, one row per bandit; the classes that name
+    none are advanced one bandit at a time by the defaults below."""
+
+    batch_grows: ClassVar[bool] = False
+    """Whether the batch arrays grow along their first axis (one entry per tree node)."""
+    batch_fill: ClassVar[dict[str, float]] = {}
+    """What the spare room of growing arrays holds, per array (0 where none is named)."""
+
+    def _row_params(self) -> dict[str, float]:
+        """The numbers the rows' algorithm reads per bandit (its parameters)."""
+        return {}
+
+    @classmethod
+    def _choose_rows(cls, rows: Any, x: np.ndarray | None) -> np.ndarray:
+        """Each row's choice for its context ``x[i]``: by default each bandit's ``_choose``."""
+        members = rows.members
+        return np.array([b._choose(None if x is None else x[i]) for i, b in enumerate(members)])
+
+    @classmethod
+    def _weights_rows(cls, rows: Any, choices: np.ndarray) -> np.ndarray:
+        """Each row's weight vector for its choice (``_weight_of``), [rows, n_skills]."""
+        return np.array([b._weight_of(c) for b, c in zip(rows.members, choices, strict=True)])
+
+    @classmethod
+    def _check_rows(cls, rows: Any, rewards: np.ndarray) -> None:
+        """ValueError before any row learns if a reward does not suit a row's algorithm (by
+        default every finite reward does)."""
+        return None
+
+    @classmethod
+    def _learn_rows(
+        cls, rows: Any, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
+    ) -> None:
+        """Each row learns its reward: by default each bandit's ``_learn``."""
+        for i, b in enumerate(rows.members):
+            b._learn(int(choices[i]), float(rewards[i]), None if x is None else x[i])
 
     # -- what each algorithm provides --------------------------------------------------------
 

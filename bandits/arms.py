@@ -5,6 +5,9 @@ being the weight vector ``(w, 1 - w)`` (the first skill's weight is ``w``). For 
 skills the default is the simplex grid of step 0.1: every vector of multiples of 0.1 that sums
 to 1 (``C(n + 9, 9)`` arms), in lexicographic order of the integer numerators. Users may give
 an explicit list of weight vectors instead (``arms=[[0.2, 0.8], [0.5, 0.5]]``), validated.
+
+The algorithms over arms write their maths once over rows of bandits (``bandits._rows``): a
+bandit alone chooses and learns as a batch of one.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from bandits._core import Bandit, check_int, means_of, most_pulled
+from bandits._rows import Rows
 
 GRID_STEPS = 10
 """The default grid has step 1 / GRID_STEPS = 0.1."""
@@ -76,6 +80,18 @@ class ArmsBandit(Bandit):
     def _weight_of(self, choice: int) -> np.ndarray:
         return self.arms[choice]
 
+    @classmethod
+    def _weights_rows(cls, rows: Rows, choices: np.ndarray) -> np.ndarray:
+        return rows.arms[np.arange(len(choices)), choices]
+
+    def _choose(self, x: np.ndarray | None) -> int:
+        return int(self._choose_rows(Rows.alone(self), None if x is None else x[None])[0])
+
+    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
+        rows, rewards = Rows.alone(self), np.array([reward])
+        self._check_rows(rows, rewards)
+        self._learn_rows(rows, np.array([choice]), rewards, None if x is None else x[None])
+
 
 class FiniteBandit(ArmsBandit):
     """A context-free bandit over ``arms``: per-arm pull counts and reward sums.
@@ -94,9 +110,15 @@ class FiniteBandit(ArmsBandit):
         """Mean reward per arm, NaN where untried."""
         return means_of(self.sums, self.counts)
 
-    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
-        self.counts[choice] += 1
-        self.sums[choice] += reward
+    batch_arrays = ("counts", "sums", "arms")
+
+    @classmethod
+    def _learn_rows(
+        cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
+    ) -> None:
+        chosen = (np.arange(len(choices)), choices)
+        rows.counts[chosen] += 1
+        rows.sums[chosen] += rewards
 
     def _state(self) -> dict[str, Any]:
         return {"counts": self.counts.tolist(), "sums": self.sums.tolist()}

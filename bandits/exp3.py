@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import check_real
+from bandits._core import check_real, draw_rows
+from bandits._rows import Rows
 from bandits.arms import FiniteBandit
 
 
@@ -59,29 +60,61 @@ class Exp3(FiniteBandit):
         self.log_weights = np.zeros(self.n_arms)
         self.params.update(gamma=self.gamma, reward_range=[low, high])
 
+    batch_arrays = ("counts", "sums", "log_weights", "arms")
+
+    def _row_params(self) -> dict[str, float]:
+        low, high = self.reward_range
+        return {"gamma": self.gamma, "low": low, "high": high}
+
+    @classmethod
+    def probabilities_rows(cls, rows: Rows) -> np.ndarray:
+        """The drawing probabilities ``p_w`` of Eq. 12, per row."""
+        log_weights = rows.log_weights
+        u = np.exp(log_weights - log_weights.max(axis=1, keepdims=True))
+        gamma = rows.gamma[:, None]
+        return (1.0 - gamma) * u / u.sum(axis=1, keepdims=True) + gamma / log_weights.shape[1]
+
     def probabilities(self) -> np.ndarray:
         """The drawing probabilities ``p_w`` of Eq. 12."""
-        u = np.exp(self.log_weights - self.log_weights.max())
-        return (1.0 - self.gamma) * u / u.sum() + self.gamma / self.n_arms
+        return self.probabilities_rows(Rows.alone(self))[0]
+
+    @classmethod
+    def scaled_rows(cls, rows: Rows, rewards: np.ndarray) -> np.ndarray:
+        """Each row's reward mapped into [0, 1]; ValueError naming the first reward that lies
+        outside its row's ``reward_range``."""
+        low, high = rows.low, rows.high
+        outside = np.flatnonzero(~((low <= rewards) & (rewards <= high)))
+        if outside.size:
+            i = outside[0]
+            raise ValueError(
+                f"reward {float(rewards[i])!r} is outside exp3's reward_range "
+                f"[{float(low[i])}, {float(high[i])}]; "
+                "declare a reward_range that holds every possible reward"
+            )
+        return (rewards - low) / (high - low)
 
     def scaled(self, reward: float) -> float:
         """``reward`` mapped into [0, 1]; ValueError if it lies outside ``reward_range``."""
-        low, high = self.reward_range
-        if not low <= reward <= high:
-            raise ValueError(
-                f"reward {reward!r} is outside exp3's reward_range [{low}, {high}]; "
-                "declare a reward_range that holds every possible reward"
-            )
-        return (reward - low) / (high - low)
+        return float(self.scaled_rows(Rows.alone(self), np.array([reward], dtype=float))[0])
 
-    def _choose(self, x: np.ndarray | None) -> int:
-        return int(self._rng.choice(self.n_arms, p=self.probabilities()))
+    @classmethod
+    def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        return draw_rows(cls.probabilities_rows(rows), rows.rngs)
 
-    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
-        gain = self.scaled(reward) / self.probabilities()[choice]
-        super()._learn(choice, reward, x)
-        self.log_weights[choice] += self.gamma * gain / self.n_arms
-        self.log_weights -= self.log_weights.max()
+    @classmethod
+    def _check_rows(cls, rows: Rows, rewards: np.ndarray) -> None:
+        cls.scaled_rows(rows, rewards)
+
+    @classmethod
+    def _learn_rows(
+        cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
+    ) -> None:
+        chosen = (np.arange(len(choices)), choices)
+        gain = cls.scaled_rows(rows, rewards) / cls.probabilities_rows(rows)[chosen]
+        super()._learn_rows(rows, choices, rewards, x)
+        log_weights = rows.log_weights
+        log_weights[chosen] += rows.gamma * gain / log_weights.shape[1]
+        log_weights -= log_weights.max(axis=1, keepdims=True)
 
     def _state(self) -> dict[str, Any]:
         return {**super()._state(), "log_weights": self.log_weights.tolist()}

@@ -25,10 +25,15 @@ Horizon: ``H = effective_horizon(n, horizon)`` after n rewards (see ``bandits._c
 given ``horizon`` while n <= horizon, otherwise the next power of two (anytime, the default).
 While H is fixed, a node off the played path keeps its count, mean and subtree, hence its U and
 B: updating the path alone gives exactly the values of the paper's whole-tree update, at
-O(depth) a round. When H changes (O(log n) times) every node's U and B is recomputed once,
-bottom-up: O(n) then, O(1) amortised. With ``horizon=T`` and T rounds this is the truncated HOO
-with a known horizon (and PyXAB's ``T_HOO``, whose U uses ln of its ``rounds``); the paper's
-anytime HOO uses ln n, which H(n) bounds within a factor 2 of n.
+O(depth) a round. The path's U-values are computed at once (over the runs of a batch, too:
+``bandits.batch``) and its B-values in closed form: unrolling ``B_k = min(U_k, max(B_{k+1},
+S_{k+1}))`` (S the off-path sibling's B) gives ``B_k = max(max_{j>k} min(U_k..U_{j-1}, S_j),
+min(U_k..U_leaf))``, exact since min and max only pick values. Each node keeps the walk's
+decision (the child with the larger B, or a tie to break), refreshed with its children's B, so
+the walk follows one pointer a level. When H changes (O(log n) times) every node's U and B is
+recomputed once, bottom-up: O(n) then, O(1) amortised. With ``horizon=T`` and T rounds this
+is the truncated HOO with a known horizon (and PyXAB's ``T_HOO``, whose U uses ln of its
+``rounds``); the paper's anytime HOO uses ln n, which H(n) bounds within a factor 2 of n.
 
 Ties between the two children's B-values follow the ``ties`` rule (the paper flips a fair coin;
 PyXAB's scan picks the right child, ``ties="last"``).
@@ -36,8 +41,9 @@ PyXAB's scan picks the right child, ``ties="last"``).
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -49,8 +55,26 @@ from bandits._core import (
     effective_horizon,
     means_of,
     stick_breaking,
-    tie_threshold,
+    tie_thresholds,
 )
+from bandits._rows import Rows
+
+ROOM = 64
+"""Nodes a new tree has room for before its arrays grow (they double)."""
+
+
+@functools.cache
+def _upper(n: int) -> np.ndarray:
+    """The mask ``j >= k`` over an n x n grid (k rows, j columns)."""
+    return np.triu(np.ones((n, n), dtype=bool))
+
+
+def decisions(b_left: np.ndarray, b_right: np.ndarray, left: np.ndarray) -> np.ndarray:
+    """The walk's step at nodes whose children are ``left`` and ``left + 1``: the child with
+    the larger B, or ``-left`` when the two tie (see ``TIE_TOL``)."""
+    threshold = tie_thresholds(np.maximum(b_left, b_right))
+    tied = (b_left >= threshold) & (b_right >= threshold)
+    return np.where(tied, -left, np.where(b_left > b_right, left, left + 1))
 
 
 class HOO(Bandit):
@@ -60,6 +84,9 @@ class HOO(Bandit):
     cells of width 2^-40 are never split), ``n_skills`` (default 2), ``ties``."""
 
     name = "hoo"
+    batch_arrays = ("_count", "_total", "_u", "_b", "_smooth", "_lo", "_hi")
+    batch_grows = True
+    batch_fill: ClassVar[dict[str, float]] = {"_u": math.inf, "_b": math.inf}  # unplayed
 
     def __init__(
         self,
@@ -87,122 +114,196 @@ class HOO(Bandit):
             "n_skills": self.n_skills,
             "ties": self.ties,
         }
-        # One entry per node; a node's children are ids left[i] and left[i] + 1 (-1: none).
-        # Children always get larger ids than their parent.
-        self._lo: list[list[float]] = [[0.0] * self.dim]
-        self._hi: list[list[float]] = [[1.0] * self.dim]
+        # One entry per node; a node's children are ids left[i] and left[i] + 1 (-1: none),
+        # left ids odd. Children always get larger ids than their parent. next[i] is the walk's
+        # step from node i: a child, -left[i] for a tie between the two, 0 for no children.
+        # Cells (lo, hi) and statistics are arrays with spare room; the rest lists.
         self._depth = [0]
         self._parent = [-1]
         self._left = [-1]
-        self._count = [0]
-        self._total = [0.0]
-        self._u = [math.inf]
-        self._b = [math.inf]
+        self._next = [0]
+        self._path: list[int] | None = None
+        self._allot(1, [0], [0.0], [[0.0] * self.dim], [[1.0] * self.dim])
         self._log_h = 0.0
         self._expand(0)
 
     # -- the tree ------------------------------------------------------------------------
 
-    def _expand(self, node: int) -> None:
-        """Give ``node`` two unplayed children (halves along dimension depth mod d)."""
-        k = self._depth[node] % self.dim
-        lo, hi = self._lo[node], self._hi[node]
-        mid = 0.5 * (lo[k] + hi[k])
-        lower_hi, upper_lo = list(hi), list(lo)
-        lower_hi[k] = upper_lo[k] = mid
-        self._left[node] = len(self._depth)
-        for child_lo, child_hi in ((list(lo), lower_hi), (upper_lo, list(hi))):
-            self._lo.append(child_lo)
-            self._hi.append(child_hi)
-            self._depth.append(self._depth[node] + 1)
-            self._parent.append(node)
-            self._left.append(-1)
-            self._count.append(0)
-            self._total.append(0.0)
-            self._u.append(math.inf)
-            self._b.append(math.inf)
+    def _allot(self, size: int, count: list[int], total: list[float], lo: Any, hi: Any) -> None:
+        """Fresh arrays for a tree of ``size`` nodes with these counts, reward totals and cells."""
+        room = max(ROOM, 1 << (size + 2).bit_length())
+        self._lo = np.zeros((room, self.dim))
+        self._hi = np.zeros((room, self.dim))
+        self._lo[:size] = lo
+        self._hi[:size] = hi
+        self._count = np.zeros(room, dtype=np.int64)
+        self._total = np.zeros(room)
+        self._u = np.full(room, math.inf)
+        self._b = np.full(room, math.inf)
+        self._smooth = np.zeros(room)
+        self._count[:size] = count
+        self._total[:size] = total
+        self._smooth[:size] = np.array(self._smoothness)[self._depth]
 
-    def _refresh(self, node: int) -> None:
-        """Recompute ``node``'s U (if played) and B from its count, mean and children."""
-        n = self._count[node]
-        if n:
-            self._u[node] = (
-                self._total[node] / n
-                + math.sqrt(2.0 * self._log_h / n)
-                + self._smoothness[self._depth[node]]
-            )
-        left = self._left[node]
-        if left < 0:
-            self._b[node] = self._u[node]
-        else:
-            self._b[node] = min(self._u[node], max(self._b[left], self._b[left + 1]))
+    def _expand(self, node: int) -> None:
+        """Give ``node`` two unplayed children (halves along dimension depth mod d); the
+        arrays must have room for them (their spare room is unplayed: count 0, U = B = inf)."""
+        k = self._depth[node] % self.dim
+        left = len(self._depth)
+        lo, hi = self._lo, self._hi
+        lo[left : left + 2] = lo[node]
+        hi[left : left + 2] = hi[node]
+        hi[left, k] = lo[left + 1, k] = 0.5 * (lo[node, k] + hi[node, k])
+        self._left[node] = left
+        self._next[node] = -left  # two unplayed children: B = +inf ties
+        self._depth += [self._depth[node] + 1] * 2
+        self._parent += [node, node]
+        self._left += [-1, -1]
+        self._next += [0, 0]
+        self._smooth[left] = self._smooth[left + 1] = self._smoothness[self._depth[node] + 1]
 
     def _refresh_all(self) -> None:
-        for node in range(len(self._depth) - 1, -1, -1):
-            self._refresh(node)
+        """Recompute every node's U, B and walk step, bottom-up (children before parents)."""
+        size = len(self._depth)
+        count = self._count[:size]
+        n = np.maximum(count, 1)
+        bonus = self._total[:size] / n + np.sqrt(2.0 * self._log_h / n) + self._smooth[:size]
+        u = np.where(count > 0, bonus, math.inf)
+        b = u.copy()
+        left = np.array(self._left)
+        depth = np.array(self._depth)
+        inner = np.flatnonzero(left >= 0)
+        for h in range(int(depth.max()) - 1, -1, -1):
+            nodes = inner[depth[inner] == h]
+            kids = left[nodes]
+            b[nodes] = np.minimum(u[nodes], np.maximum(b[kids], b[kids + 1]))
+        self._u[:size] = u
+        self._b[:size] = b
+        steps = np.zeros(size, dtype=np.int64)
+        kids = left[inner]
+        steps[inner] = decisions(b[kids], b[kids + 1], kids)
+        self._next = steps.tolist()
 
     def _midpoint(self, node: int) -> list[float]:
-        return [0.5 * (lo + hi) for lo, hi in zip(self._lo[node], self._hi[node], strict=True)]
+        return (0.5 * (self._lo[node] + self._hi[node])).tolist()
+
+    def _path_to(self, node: int) -> list[int]:
+        """The nodes from the root down to ``node``."""
+        path = []
+        while node >= 0:
+            path.append(node)
+            node = self._parent[node]
+        return path[::-1]
 
     # -- the protocol --------------------------------------------------------------------
 
     def _choose(self, x: np.ndarray | None) -> int:
-        node = 0
-        while self._left[node] >= 0:
-            left = self._left[node]
-            bl, br = self._b[left], self._b[left + 1]
-            threshold = tie_threshold(max(bl, br))
-            if bl >= threshold and br >= threshold:
-                node = left + break_tie(2, self._rng, self.ties)
+        steps, node, path = self._next, 0, [0]
+        while True:
+            step = steps[node]
+            if step > 0:
+                node = step
+            elif step < 0:
+                node = -step + break_tie(2, self._rng, self.ties)
             else:
-                node = left if bl > br else left + 1
+                break
+            path.append(node)
+        self._path = path
         return node
 
     def _weight_of(self, choice: int) -> np.ndarray:
         return stick_breaking(self._midpoint(choice))
 
     def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
-        if self._left[choice] < 0 and self._depth[choice] < self.max_depth:
-            self._expand(choice)
-        path = []
-        node = choice
-        while node >= 0:
-            self._count[node] += 1
-            self._total[node] += reward
-            path.append(node)
-            node = self._parent[node]
-        log_h = math.log(effective_horizon(self.t + 1, self.horizon))
-        if log_h != self._log_h:
-            self._log_h = log_h
-            self._refresh_all()
-        else:
-            for node in path:
-                self._refresh(node)
+        self._learn_rows(Rows.alone(self), np.array([choice]), np.array([reward]), None)
+
+    @classmethod
+    def _learn_rows(
+        cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
+    ) -> None:
+        members: list[HOO] = rows.members
+        room = rows._count.shape[1]
+        need = max(len(b._depth) for b in members) + 2
+        if need > room:
+            rows.regrow(max(need, 2 * room))
+            room = rows._count.shape[1]
+        paths, changed, log_h = [], [], []
+        for b, choice in zip(members, choices.tolist(), strict=True):
+            path = b._path if b._path and b._path[-1] == choice else b._path_to(choice)
+            b._path = None
+            if b._left[choice] < 0 and b._depth[choice] < b.max_depth:
+                b._expand(choice)
+            paths.append(path)
+            new = math.log(effective_horizon(b.t + 1, b.horizon))
+            changed.append(new != b._log_h)
+            b._log_h = new
+            log_h.append(new)
+        cls._learn_paths(rows, paths, rewards, 2.0 * np.array(log_h), room)
+        for b, full in zip(members, changed, strict=True):
+            if full:
+                b._refresh_all()
+
+    @classmethod
+    def _learn_paths(
+        cls,
+        rows: Rows,
+        paths: list[list[int]],
+        rewards: np.ndarray,
+        two_log_h: np.ndarray,
+        room: int,
+    ) -> None:
+        """Count the reward along each row's played path and refresh the path's U, B and walk
+        steps (the closed form of the module docstring), every row at once."""
+        lengths = np.array([len(p) for p in paths])
+        n_rows, longest = len(paths), int(lengths.max())
+        # Short paths are padded with their leaf: the duplicates neither lower a minimum nor
+        # add a larger term to a maximum of the closed form, so B comes out the same.
+        node = np.array([p + p[-1:] * (longest - len(p)) for p in paths], dtype=np.int64)
+        at = node + (np.arange(n_rows) * room)[:, None]
+        played = at[np.arange(longest) < lengths[:, None]]
+        count, total = rows._count.reshape(-1), rows._total.reshape(-1)
+        u_all, b_all = rows._u.reshape(-1), rows._b.reshape(-1)
+        count[played] += 1
+        total[played] += np.repeat(rewards, lengths)
+        n = count[at]
+        u = total[at] / n + np.sqrt(two_log_h[:, None] / n) + rows._smooth.reshape(-1)[at]
+        s = b_all[at[:, 1:] - 1 + 2 * (node[:, 1:] % 2)]  # the siblings' B
+        upper = _upper(longest)
+        u_min = np.minimum.accumulate(np.where(upper, u[:, None, :], math.inf), axis=2)
+        via = np.minimum(u_min[:, :, :-1], s[:, None, :])
+        b = np.maximum(np.where(upper[:, :-1], via, -math.inf).max(axis=2), u_min[:, :, -1])
+        u_all[at] = u
+        b_all[at] = b
+        kids = node[:, 1:] - 1 + node[:, 1:] % 2
+        first = at[:, 1:] - node[:, 1:] + kids
+        steps = decisions(b_all[first], b_all[first + 1], kids).tolist()
+        for member, path, row in zip(rows.members, paths, steps, strict=True):
+            walk = member._next
+            for parent, step in zip(path[:-1], row, strict=False):
+                walk[parent] = step
 
     # -- persistence ---------------------------------------------------------------------
 
     def _state(self) -> dict[str, Any]:
+        size = len(self._depth)
         return {
-            "lo": [list(v) for v in self._lo],
-            "hi": [list(v) for v in self._hi],
+            "lo": self._lo[:size].tolist(),
+            "hi": self._hi[:size].tolist(),
             "depth": list(self._depth),
             "parent": list(self._parent),
             "left": list(self._left),
-            "count": list(self._count),
-            "total": list(self._total),
+            "count": self._count[:size].tolist(),
+            "total": self._total[:size].tolist(),
         }
 
     def _load(self, state: dict[str, Any]) -> None:
-        self._lo = [list(map(float, v)) for v in state["lo"]]
-        self._hi = [list(map(float, v)) for v in state["hi"]]
         self._depth = list(state["depth"])
         self._parent = list(state["parent"])
         self._left = list(state["left"])
-        self._count = list(state["count"])
-        self._total = [float(v) for v in state["total"]]
-        n = len(self._depth)
-        self._u = [math.inf] * n
-        self._b = [math.inf] * n
+        self._path = None
+        size = len(self._depth)
+        lo, hi = np.array(state["lo"], dtype=float), np.array(state["hi"], dtype=float)
+        self._allot(size, list(state["count"]), [float(v) for v in state["total"]], lo, hi)
         self._log_h = math.log(effective_horizon(self.t, self.horizon)) if self.t else 0.0
         self._refresh_all()
 
@@ -217,16 +318,17 @@ class HOO(Bandit):
         ``U`` and ``B`` (N,; +inf if unplayed).
         """
         self._check_context(context)
-        count = np.array(self._count, dtype=np.int64)
+        size = len(self._depth)
+        count = self._count[:size].copy()
         return {
-            "lo": np.array(self._lo),
-            "hi": np.array(self._hi),
+            "lo": self._lo[:size].copy(),
+            "hi": self._hi[:size].copy(),
             "depth": np.array(self._depth, dtype=np.int64),
             "parent": np.array(self._parent, dtype=np.int64),
             "count": count,
-            "mean": means_of(np.array(self._total), count),
-            "U": np.array(self._u),
-            "B": np.array(self._b),
+            "mean": means_of(self._total[:size], count),
+            "U": self._u[:size].copy(),
+            "B": self._b[:size].copy(),
         }
 
     def best_weight(self, context: Any = None) -> np.ndarray:
@@ -234,14 +336,12 @@ class HOO(Bandit):
         more plays (ties: higher mean, then the left child) while that child has been played;
         the weight of the last node's cell midpoint."""
         self._check_context(context)
+        count, total = self._count.tolist(), self._total.tolist()
         node = 0
         while self._left[node] >= 0:
             left = self._left[node]
             kids = [left, left + 1]
-            if not any(self._count[k] for k in kids):
+            if not any(count[k] for k in kids):
                 break
-            node = max(
-                kids,
-                key=lambda k: (self._count[k], self._total[k] / max(self._count[k], 1), -k),
-            )
+            node = max(kids, key=lambda k: (count[k], total[k] / max(count[k], 1), -k))
         return stick_breaking(self._midpoint(node))

@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import argmax_tied, check_int, check_real
+from bandits._core import argmax_rows, check_int, check_real
+from bandits._rows import Rows
 from bandits.arms import ArmsBandit
 
 
@@ -57,19 +58,38 @@ class LinearBandit(ArmsBandit):
         self.theta = np.zeros((self.n_arms, d))
         self.params.update(context_dim=d, l2_lambda=self.l2_lambda, ties=self.ties)
 
+    batch_arrays = ("counts", "A_inv", "b", "theta", "arms")
+
+    @classmethod
+    def estimates_rows(cls, rows: Rows, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per row and arm, for the row's context ``x[i]``: the estimated payoff
+        ``theta_w . x`` and the width ``sqrt(x^T A_w^-1 x)``."""
+        n, arms, d, _ = rows.A_inv.shape
+        column = x[:, :, None]
+        a_inv_x = (rows.A_inv.reshape(n, arms * d, d) @ column).reshape(n, arms, d)
+        quad = (a_inv_x @ column)[:, :, 0]
+        return (rows.theta @ column)[:, :, 0], np.sqrt(np.maximum(quad, 0.0))
+
     def estimates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per arm: the estimated payoff ``theta_w . x`` and the width ``sqrt(x^T A_w^-1 x)``."""
-        quad = (self.A_inv @ x) @ x
-        return self.theta @ x, np.sqrt(np.maximum(quad, 0.0))
+        mean, width = self.estimates_rows(Rows.alone(self), x[None])
+        return mean[0], width[0]
 
-    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
+    @classmethod
+    def _learn_rows(
+        cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
+    ) -> None:
         assert x is not None
-        a_inv = self.A_inv[choice]
-        u = a_inv @ x
-        a_inv -= np.outer(u, u) / (1.0 + x @ u)
-        self.b[choice] += reward * x
-        self.theta[choice] = a_inv @ self.b[choice]
-        self.counts[choice] += 1
+        step = np.empty(rows.A_inv.shape[2:])
+        for i, (arm, x_i, reward) in enumerate(zip(choices, x, rewards, strict=True)):
+            a_inv = rows.A_inv[i, arm]  # in place: one arm's d x d matrix per row
+            u = a_inv @ x_i
+            np.matmul(u[:, None], (u / (1.0 + x_i @ u))[None, :], out=step)
+            a_inv -= step
+            b = rows.b[i, arm]
+            b += reward * x_i
+            rows.theta[i, arm] = a_inv @ b
+        rows.counts[np.arange(len(choices)), choices] += 1
 
     def _state(self) -> dict[str, Any]:
         return {
@@ -120,14 +140,23 @@ class LinUCB(LinearBandit):
         self.alpha = check_real("alpha", alpha, low=0.0)
         self.params["alpha"] = self.alpha
 
+    def _row_params(self) -> dict[str, float]:
+        return {"alpha": self.alpha}
+
+    @classmethod
+    def scores_rows(cls, rows: Rows, x: np.ndarray) -> np.ndarray:
+        """Eq. 14 per row and arm for the rows' (validated) contexts ``x``."""
+        mean, width = cls.estimates_rows(rows, x)
+        return mean + rows.alpha[:, None] * width
+
     def scores(self, x: np.ndarray) -> np.ndarray:
         """Eq. 14 per arm for a (validated) context ``x``."""
-        mean, width = self.estimates(x)
-        return mean + self.alpha * width
+        return self.scores_rows(Rows.alone(self), x[None])[0]
 
-    def _choose(self, x: np.ndarray | None) -> int:
+    @classmethod
+    def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
         assert x is not None
-        return argmax_tied(self.scores(x), self._rng, self.ties)
+        return argmax_rows(cls.scores_rows(rows, x), rows.rngs, rows.ties)
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``bonus``
@@ -184,16 +213,27 @@ class LinTS(LinearBandit):
         self._chol = np.linalg.cholesky(self.A_inv)
         self.last_scores = np.full(self.n_arms, np.nan)
 
-    def _choose(self, x: np.ndarray | None) -> int:
-        assert x is not None
-        z = self._rng.standard_normal((self.n_arms, self.context_dim))
-        draws = self.theta + self.v * (self._chol @ z[:, :, None])[:, :, 0]
-        self.last_scores = draws @ x
-        return argmax_tied(self.last_scores, self._rng, self.ties)
+    batch_arrays = ("counts", "A_inv", "b", "theta", "_chol", "last_scores", "arms")
 
-    def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
-        super()._learn(choice, reward, x)
-        self._chol[choice] = np.linalg.cholesky(self.A_inv[choice])
+    def _row_params(self) -> dict[str, float]:
+        return {"v": self.v}
+
+    @classmethod
+    def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        assert x is not None
+        theta = rows.theta
+        z = np.stack([rng.standard_normal(theta.shape[1:]) for rng in rows.rngs])
+        draws = theta + rows.v[:, None, None] * (rows._chol @ z[:, :, :, None])[:, :, :, 0]
+        rows.last_scores[...] = (draws @ x[:, :, None])[:, :, 0]
+        return argmax_rows(rows.last_scores, rows.rngs, rows.ties)
+
+    @classmethod
+    def _learn_rows(
+        cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
+    ) -> None:
+        super()._learn_rows(rows, choices, rewards, x)
+        chosen = (np.arange(len(choices)), choices)
+        rows._chol[chosen] = np.linalg.cholesky(rows.A_inv[chosen])
 
     def _load(self, state: dict[str, Any]) -> None:
         super()._load(state)

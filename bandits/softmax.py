@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import argmax_tied, check_real
+from bandits._core import argmax_rows, check_real, draw_rows, means_of
+from bandits._rows import Rows
 from bandits.arms import FiniteBandit
 
 
@@ -37,19 +38,45 @@ class Softmax(FiniteBandit):
         self.tau = check_real("tau", tau, low=0.0, low_open=True)
         self.params.update(tau=self.tau, ties=self.ties)
 
+    def _row_params(self) -> dict[str, float]:
+        return {"tau": self.tau}
+
+    @classmethod
+    def probabilities_rows(cls, rows: Rows) -> np.ndarray:
+        """Eq. 11 per row over its arms' means; NaN in a row until its every arm is tried."""
+        means = means_of(rows.sums, rows.counts)
+        untried = np.isnan(means).any(axis=1)
+        means[untried] = 0.0
+        z = np.exp((means - means.max(axis=1, keepdims=True)) / rows.tau[:, None])
+        p = z / z.sum(axis=1, keepdims=True)
+        p[untried] = np.nan
+        return p
+
     def probabilities(self) -> np.ndarray:
         """Eq. 11 over the arms' means; NaN until every arm has been tried."""
-        means = self.means
-        if np.isnan(means).any():
-            return np.full(self.n_arms, np.nan)
-        z = np.exp((means - means.max()) / self.tau)
-        return z / z.sum()
+        return self.probabilities_rows(Rows.alone(self))[0]
 
-    def _choose(self, x: np.ndarray | None) -> int:
-        untried = self.counts == 0
-        if untried.any():
-            return argmax_tied(untried.astype(float), self._rng, self.ties)
-        return int(self._rng.choice(self.n_arms, p=self.probabilities()))
+    @classmethod
+    def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        untried = rows.counts == 0
+        exploring = untried.any(axis=1)
+        choices = np.zeros(len(exploring), dtype=np.int64)
+        for part, pick in ((exploring, cls._untried_rows), (~exploring, cls._drawn_rows)):
+            if part.any():
+                which = np.flatnonzero(part)
+                choices[which] = pick(rows, which, untried[which])
+        return choices
+
+    @classmethod
+    def _untried_rows(cls, rows: Rows, which: np.ndarray, untried: np.ndarray) -> np.ndarray:
+        """An untried arm per row (ties by each row's rule)."""
+        picks = [rows.ties[i] for i in which]
+        return argmax_rows(untried.astype(float), [rows.rngs[i] for i in which], picks)
+
+    @classmethod
+    def _drawn_rows(cls, rows: Rows, which: np.ndarray, untried: np.ndarray) -> np.ndarray:
+        """An arm drawn by Eq. 11 per row."""
+        return draw_rows(cls.probabilities_rows(rows)[which], [rows.rngs[i] for i in which])
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """``arms``, ``counts``, ``means`` and ``probabilities`` (Eq. 11; NaN until all tried)."""

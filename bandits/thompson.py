@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import argmax_tied, check_real
+from bandits._core import argmax_rows, check_real
+from bandits._rows import Rows
 from bandits.arms import FiniteBandit
 
 
@@ -45,17 +46,28 @@ class Thompson(FiniteBandit):
         self.sigma = check_real("sigma", sigma, low=0.0, low_open=True)
         self.params.update(mu0=self.mu0, sigma0=self.sigma0, sigma=self.sigma, ties=self.ties)
 
-    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per-arm posterior mean and variance of the arm's mean reward."""
-        prior_precision = 1.0 / self.sigma0**2
-        precision = prior_precision + self.counts / self.sigma**2
-        mean = (self.mu0 * prior_precision + self.sums / self.sigma**2) / precision
+    def _row_params(self) -> dict[str, float]:
+        return {"mu0": self.mu0, "sigma0": self.sigma0, "sigma": self.sigma}
+
+    @classmethod
+    def posterior_rows(cls, rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+        """Per row and arm: the posterior mean and variance of the arm's mean reward."""
+        prior_precision = (1.0 / rows.sigma0**2)[:, None]
+        noise = (rows.sigma**2)[:, None]
+        precision = prior_precision + rows.counts / noise
+        mean = (rows.mu0[:, None] * prior_precision + rows.sums / noise) / precision
         return mean, 1.0 / precision
 
-    def _choose(self, x: np.ndarray | None) -> int:
-        mean, var = self.posterior()
-        draw = mean + np.sqrt(var) * self._rng.standard_normal(self.n_arms)
-        return argmax_tied(draw, self._rng, self.ties)
+    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-arm posterior mean and variance of the arm's mean reward."""
+        mean, var = self.posterior_rows(Rows.alone(self))
+        return mean[0], var[0]
+
+    @classmethod
+    def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        mean, var = cls.posterior_rows(rows)
+        z = np.stack([rng.standard_normal(mean.shape[1]) for rng in rows.rngs])
+        return argmax_rows(mean + np.sqrt(var) * z, rows.rngs, rows.ties)
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """``arms``, ``counts``, ``means``, ``posterior_mean`` and ``posterior_std``."""

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import argmax_tied, check_real
+from bandits._core import argmax_rows, check_real
+from bandits._rows import Rows
 from bandits.arms import FiniteBandit
 
 
@@ -38,15 +39,25 @@ class UCB(FiniteBandit):
         self.alpha = check_real("alpha", alpha, low=0.0)
         self.params.update(alpha=self.alpha, ties=self.ties)
 
+    def _row_params(self) -> dict[str, float]:
+        return {"alpha": self.alpha}
+
+    @classmethod
+    def index_rows(cls, rows: Rows) -> np.ndarray:
+        """Eq. 10 per row and arm; ``+inf`` for an untried arm."""
+        counts = rows.counts
+        n = np.maximum(counts, 1)
+        log_t = np.log(np.maximum(rows.t(), 1.0))
+        bonus = rows.alpha[:, None] * np.sqrt(log_t[:, None] / n)
+        return np.where(counts > 0, rows.sums / n + bonus, np.inf)
+
     def index(self) -> np.ndarray:
         """Eq. 10 per arm; ``+inf`` for an untried arm."""
-        tried = self.counts > 0
-        n = np.maximum(self.counts, 1)
-        bonus = self.alpha * np.sqrt(math.log(max(self.t, 1)) / n)
-        return np.where(tried, self.sums / n + bonus, np.inf)
+        return self.index_rows(Rows.alone(self))[0]
 
-    def _choose(self, x: np.ndarray | None) -> int:
-        return argmax_tied(self.index(), self._rng, self.ties)
+    @classmethod
+    def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        return argmax_rows(cls.index_rows(rows), rows.rngs, rows.ties)
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """``arms``, ``counts``, ``means`` (NaN untried) and ``index`` (Eq. 10; inf untried)."""

@@ -12,9 +12,17 @@
 3. LinUCB (11 arms, d = 100): ours (Sherman-Morrison) against a baseline that re-inverts A with
    np.linalg.inv after each update (as MABWiser does), and MABWiser itself when installed.
 
+4. Batched (``bandits.Batch``), the sweep's sizes: 25 runs per algorithm (Table 1's five
+   settings x the paper's five seeds), microseconds per round and run against the goals (finite
+   <= 5, HOO <= 15 at T = 1k, 10k and 100k, LinUCB <= 30 and LinTS <= 60 at d = 100, 11
+   arms), beside the same bandits advanced one at a time, one MABWiser bandit (UCB1, Softmax,
+   LinUCB, LinTS) and PyXAB's T_HOO per round. Every batch is checked to choose what its
+   bandits choose alone, for its first rounds. These are CPU times (``time.process_time``,
+   baselines too): on a shared machine they move less with its load than wall-clock times do.
+
 BLAS runs on one thread (``OPENBLAS_NUM_THREADS`` etc. default to 1 here; set them to override):
 on a busy 2-core machine multi-threaded OpenBLAS makes the matrix baselines (and MABWiser) up to
-~50x slower and the numbers meaningless. Finishes in under a minute on two cores.
+~50x slower and the numbers meaningless. Finishes in a few minutes on two cores.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ import numpy as np  # noqa: E402
 import bandits  # noqa: E402
 from bandits.hoo import HOO  # noqa: E402
 from bandits.linear import LinUCB  # noqa: E402
+from lab.loop.paper import PAPER_SEEDS, TABLE_1  # noqa: E402
 
 D = 100
 
@@ -173,11 +182,161 @@ def linucb_speed() -> None:
     )
 
 
+GOALS_US = {"ucb": 5, "softmax": 5, "exp3": 5, "thompson": 5, "hoo": 15, "linucb": 30, "lints": 60}
+"""Goals per round and run of the batched bandits, in microseconds."""
+
+
+def sweep_runs(name: str) -> list[bandits.Bandit]:
+    """Table 1's settings of ``name`` x the paper's seeds, as a sweep builds them."""
+    return [bandits.make(name, seed=s, **params) for params in TABLE_1[name] for s in PAPER_SEEDS]
+
+
+def batch_rounds(batch: bandits.Batch, rounds: range, seed: int = 0) -> tuple[float, list]:
+    """CPU seconds per round and run in select and update over ``rounds`` (the rewards, as
+    ``reward_of``'s, and contexts are made outside the clock), and each round's weights."""
+    n = len(batch)
+    rng = np.random.default_rng(seed)
+    noise = 0.1 * rng.standard_normal((len(rounds), n))
+    contextual = batch.members[0].takes_context
+    chosen = []
+    spent = 0.0
+    for t in range(len(rounds)):
+        contexts = list(rng.uniform(0.0, 5.0, (n, D))) if contextual else [None] * n
+        start = time.process_time()
+        w = batch.select(contexts)
+        spent += time.process_time() - start
+        rewards = np.clip(0.5 - np.abs(w[:, 0] - 0.4) + noise[t], -1.0, 1.0)
+        start = time.process_time()
+        batch.update(w, rewards, contexts)
+        spent += time.process_time() - start
+        chosen.append(w[:, 0].tolist())
+    return spent / (len(rounds) * n), chosen
+
+
+class OneByOne:
+    """The baseline for a batch: its bandits advanced one at a time (as a loop over runs did)."""
+
+    def __init__(self, members: list[bandits.Bandit]) -> None:
+        self.members = members
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+    def select(self, contexts: list) -> np.ndarray:
+        return np.stack([b.select(x) for b, x in zip(self.members, contexts, strict=True)])
+
+    def update(self, w: np.ndarray, rewards: np.ndarray, contexts: list) -> None:
+        for b, row, r, x in zip(self.members, w, rewards, contexts, strict=True):
+            b.update(row, float(r), x)
+
+
+def same_as_alone(name: str, rounds: int) -> None:
+    """The batch's first rounds choose exactly what each of its bandits chooses alone."""
+    _, together = batch_rounds(bandits.Batch(sweep_runs(name)), range(rounds))
+    rng = np.random.default_rng(0)
+    noise = 0.1 * rng.standard_normal((rounds, len(together[0])))
+    alone = sweep_runs(name)
+    for t in range(rounds):
+        contexts = list(rng.uniform(0.0, 5.0, (len(alone), D))) if alone[0].takes_context else None
+        for i, b in enumerate(alone):
+            x = None if contexts is None else contexts[i]
+            w = b.select(x)
+            assert float(w[0]) == together[t][i], f"{name}: run {i} differs in round {t}"
+            b.update(w, reward_of(w, noise[t, i]), x)
+
+
+def mabwiser_round(policy: Any, rounds: int, contextual: bool) -> float | None:
+    """Seconds per round (predict + partial_fit) of one MABWiser bandit over 11 arms."""
+    try:
+        from mabwiser.mab import MAB
+    except ImportError:
+        return None
+    rng = np.random.default_rng(0)
+    contexts = rng.uniform(0.0, 5.0, (rounds, D)) if contextual else [None] * rounds
+    mab = MAB(list(range(11)), policy, seed=0)
+    mab.fit([0], [0.0], contexts[:1] if contextual else None)
+    start = time.process_time()
+    for x in contexts:
+        shaped = None if x is None else x[None, :]
+        arm = mab.predict(shaped)
+        mab.partial_fit([arm], [reward_of(np.array([arm / 10]), 0.0)], shaped)
+    return (time.process_time() - start) / rounds
+
+
+def pyxab_round(rounds: int = 1000) -> float | None:
+    """Seconds per round of PyXAB's T_HOO (v1 0.2, rho 0.8) over ``rounds`` rounds."""
+    try:
+        from PyXAB.algos.HOO import T_HOO
+    except ImportError:
+        return None
+    pyxab = T_HOO(nu=0.2, rho=0.8, rounds=rounds, domain=[[0.0, 1.0]])
+    noise = 0.1 * np.random.default_rng(0).standard_normal(rounds)
+    start = time.process_time()
+    for t in range(rounds):
+        point = pyxab.pull(t)
+        pyxab.receive_reward(t, reward_of(np.array(point), noise[t]))
+    return (time.process_time() - start) / rounds
+
+
+def verdict(
+    name: str, label: str, per_run: float, alone: float, baseline: float | None
+) -> tuple[str, ...]:
+    goal = GOALS_US[name]
+    ratio = "-" if baseline is None else f"{baseline / per_run:.0f}x"
+    met = "met" if per_run * 1e6 <= goal else "MISSED"
+    return (label, f"{per_run * 1e6:.1f}", f"<= {goal}", met, f"{alone * 1e6:.1f}", ratio)
+
+
+def batched() -> None:
+    from mabwiser.mab import LearningPolicy
+
+    policies = {
+        "ucb": (LearningPolicy.UCB1(alpha=1.0), False),
+        "softmax": (LearningPolicy.Softmax(tau=0.2), False),
+        "linucb": (LearningPolicy.LinUCB(alpha=1.0, l2_lambda=1), True),
+        "lints": (LearningPolicy.LinTS(alpha=0.01, l2_lambda=1), True),
+    }
+    rows = []
+    for name, rounds in (
+        ("ucb", 1000),
+        ("softmax", 1000),
+        ("exp3", 1000),
+        ("thompson", 1000),
+        ("linucb", 100),
+        ("lints", 100),
+    ):
+        same_as_alone(name, 20)
+        per_run, _ = batch_rounds(bandits.Batch(sweep_runs(name)), range(rounds))
+        alone, _ = batch_rounds(OneByOne(sweep_runs(name)), range(rounds))
+        policy = policies.get(name)
+        baseline = (
+            None if policy is None else mabwiser_round(policy[0], min(rounds, 200), policy[1])
+        )
+        rows.append(verdict(name, f"{name} x25, T={rounds}", per_run, alone, baseline))
+    same_as_alone("hoo", 20)
+    pyxab = pyxab_round()
+    hoo = bandits.Batch(sweep_runs("hoo"))
+    done = 0
+    for rounds in (1000, 10_000, 100_000):
+        batch_rounds(hoo, range(done, rounds - 500), seed=rounds)
+        alone, _ = batch_rounds(OneByOne(hoo.members), range(rounds - 500, rounds - 400))
+        per_run, _ = batch_rounds(hoo, range(rounds - 400, rounds), seed=rounds + 1)
+        done = rounds
+        rows.append(verdict("hoo", f"hoo x25, T={rounds}", per_run, alone, pyxab))
+    table(
+        "Batched, us per round and run (the goal; one by one: the same bandits advanced one "
+        "at a time; ratio: a MABWiser bandit's, PyXAB T_HOO's at T=1000, per round, over ours)",
+        ("batch", "us/round/run", "goal", "", "one by one", "baseline/ours"),
+        rows,
+    )
+
+
 def main() -> None:
     start = time.perf_counter()
     every_algorithm()
     hoo_scaling()
     linucb_speed()
+    batched()
     print(f"\ntotal {time.perf_counter() - start:.1f} s")
 
 

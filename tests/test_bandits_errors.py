@@ -271,7 +271,7 @@ def test_from_state_dict_names_a_wrong_value(key, value, message):
             [[0.5]],
             "state 'points' has shape (1, 1), its parameters give ('n',)",
         ),
-        ("hoo", "left", [99] * 9, "bandit state_dict of 'hoo' does not load: list index out"),
+        ("hoo", "left", [99] * 9, "of 'hoo' does not load: index 99 is out of bounds"),
     ],
 )
 def test_from_state_dict_names_an_algorithm_state_that_does_not_fit(name, entry, value, message):

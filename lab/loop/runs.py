@@ -10,10 +10,12 @@
 each skill per step serve all of them (over the distinct frames only: runs that share a seed
 share their layouts, and often their paths), and each run's results are identical to running
 it alone with its seed (its bandit, contexts, layouts and action sampling each draw from
-generators of that run's own). The truth (`lab.loop.truth.Truth`) gives each iteration's regret
-against the oracle's best weight. Each run writes one .rrd (`lab.record.writer`), written
-within half a second of each iteration and streamed to a viewer with `stream_to`; `batched`
-runs hold what they log until `flush()` (a sweep flushes at its checkpoints).
+generators of that run's own); their bandits advance together too (`bandits.Batch`, each
+run's choices exactly its bandit's alone). The truth (`lab.loop.truth.Truth`) gives each
+iteration's regret against the oracle's best weight. Each run writes one .rrd
+(`lab.record.writer`), written within half a second of each iteration and streamed to a viewer
+with `stream_to`; `batched` runs hold what they log until `flush()` (a sweep flushes at its
+checkpoints).
 `state_dict()` between iterations, given back as `Runs(..., state=...)`, resumes the runs
 exactly where they were (their recordings too).
 """
@@ -79,6 +81,8 @@ class Runs:
             bandits.make(s.bandit, seed=s.seed, **{**derived(s, p, len(source.names)), **s.params})
             for s, p in zip(specs, self.preferences, strict=True)
         ]
+        self.batch = bandits.Batch(self.bandits)
+        """the runs' bandits advanced together (`bandits.Batch`): each as if alone"""
         self.context_rngs = [np.random.default_rng([s.seed, 1]) for s in specs]
         self.action_rngs = [np.random.default_rng([s.seed, 2]) for s in specs]
         self.env = CollectVectorEnv(
@@ -152,9 +156,7 @@ class Runs:
         contexts = [
             p.context(rng) for p, rng in zip(self.preferences, self.context_rngs, strict=True)
         ]
-        weights = np.stack(
-            [b.select(x) for b, x in zip(self.bandits, contexts, strict=True)], axis=1
-        )
+        weights = np.ascontiguousarray(self.batch.select(contexts).T)
         self.last_weights = weights
         if self.t > 0:
             self.obs, _ = self.env.reset(options={"reset_mask": np.ones(n, dtype=bool)})
@@ -171,9 +173,9 @@ class Runs:
         returns = episode_returns(values, collected, steps, costs)
         self.truth.prepare(weights.T)
         self.weight_sums += weights
-        for i, (bandit, x) in enumerate(zip(self.bandits, contexts, strict=True)):
+        self.batch.update(weights.T, np.asarray(returns, dtype=float), contexts)
+        for i, x in enumerate(contexts):
             w = weights[:, i]
-            bandit.update(w, float(returns[i]), x)
             cost = self.preferences[i].step_cost
             oracle = self.configs[i].get("oracle")  # context-free: the best is known already
             best = (
@@ -319,6 +321,7 @@ class Runs:
         self.t = int(state["t"])
         runs = state["runs"]
         self.bandits = [bandits.from_state_dict(run["bandit"]) for run in runs]
+        self.batch = bandits.Batch(self.bandits)
         for i, run in enumerate(runs):
             self.context_rngs[i].bit_generator.state = run["context_rng"]
             self.action_rngs[i].bit_generator.state = run["action_rng"]
