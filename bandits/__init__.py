@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import TIE_RULES, TIE_TOL, Bandit
+from bandits._core import TIE_RULES, TIE_TOL, Bandit, unpacked
 from bandits.batch import Batch
 from bandits.exp3 import Exp3
 from bandits.hoo import HOO
@@ -181,12 +181,12 @@ def _check_entries(bandit: Bandit, state: dict[str, Any]) -> None:
     lengths = set()
     for key, value in state.items():
         try:
-            shape = np.asarray(value, dtype=float).shape
+            shape = unpacked(value).shape  # nested lists, or a packed array
         except (TypeError, ValueError):
             raise ValueError(
                 f"bandit state_dict of {bandit.name!r}: state {key!r} must be an array of numbers"
             ) from None
-        want = np.asarray(fresh[key], dtype=float).shape
+        want = unpacked(fresh[key]).shape
         grows = bandit.name in CONTINUOUS
         if len(shape) != len(want) or shape[grows:] != want[grows:]:
             raise ValueError(

@@ -20,6 +20,7 @@ power of two ``2**ceil(log2 n)``, so ``H`` changes only O(log n) times.
 from __future__ import annotations
 
 import abc
+import base64
 import copy
 import math
 import numbers
@@ -176,6 +177,26 @@ def stick_breaking(u: list[float]) -> np.ndarray:
         rest *= 1.0 - uk
     w.append(rest)
     return np.array(w)
+
+
+def packed(array: np.ndarray) -> dict[str, Any]:
+    """A float array as JSON, exactly: its shape and its float64 bytes (little-endian) in
+    base64. (As a list a LinUCB state's 110,000 floats are 2.5 MB of JSON text and take tens of
+    milliseconds to write; packed, a third of that and under one.)"""
+    a = np.ascontiguousarray(array, dtype="<f8")
+    return {"shape": list(a.shape), "float64": base64.b64encode(a.tobytes()).decode("ascii")}
+
+
+def unpacked(value: Any) -> np.ndarray:
+    """The float array of `packed` (or of nested lists, as states of format 1 before packing
+    hold them); ValueError if it is neither."""
+    if not isinstance(value, dict):
+        return np.array(value, dtype=float)
+    try:
+        data = base64.b64decode(value["float64"], validate=True)
+        return np.frombuffer(data, dtype="<f8").reshape(value["shape"]).astype(float)
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"not a packed float array ({error})") from None
 
 
 # ----------------------------------------------------------------------------- the interface

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from bandits._core import argmax_rows, check_int, check_real
+from bandits._core import argmax_rows, check_int, check_real, packed, unpacked
 from bandits._rows import Rows
 from bandits.arms import ArmsBandit
 
@@ -94,16 +94,16 @@ class LinearBandit(ArmsBandit):
     def _state(self) -> dict[str, Any]:
         return {
             "counts": self.counts.tolist(),
-            "A_inv": self.A_inv.tolist(),
-            "b": self.b.tolist(),
-            "theta": self.theta.tolist(),
+            "A_inv": packed(self.A_inv),
+            "b": packed(self.b),
+            "theta": packed(self.theta),
         }
 
     def _load(self, state: dict[str, Any]) -> None:
         self.counts = np.array(state["counts"], dtype=np.int64)
-        self.A_inv = np.array(state["A_inv"], dtype=float)
-        self.b = np.array(state["b"], dtype=float)
-        self.theta = np.array(state["theta"], dtype=float)
+        self.A_inv = unpacked(state["A_inv"])
+        self.b = unpacked(state["b"])
+        self.theta = unpacked(state["theta"])
 
     def best_weight(self, context: Any = None) -> np.ndarray:
         """The greedy arm for ``context``: the highest ``theta_w . x`` (ties: lower index)."""

@@ -1,12 +1,14 @@
 """Each algorithm's update against its equation, computed by hand on a small case, plus seeded
 golden decisions (one behaviour per test)."""
 
+import json
 import math
 
 import numpy as np
 import pytest
 
 import bandits
+from bandits._core import packed, unpacked
 
 # ----------------------------------------------------------------------------- golden decisions
 
@@ -254,8 +256,8 @@ def test_linucb_a_and_b_after_two_updates_by_hand():
     a = np.array([[3.0, 2.0, 0.0], [2.0, 7.0, 3.0], [0.0, 3.0, 11.0]])
     bb = np.array([1.0, 0.0, -6.0])
     state = b.state_dict()["state"]
-    assert np.array(state["A_inv"][0]) == pytest.approx(np.linalg.inv(a), abs=1e-14)
-    assert state["b"][0] == bb.tolist()
+    assert unpacked(state["A_inv"])[0] == pytest.approx(np.linalg.inv(a), abs=1e-14)
+    assert unpacked(state["b"])[0].tolist() == bb.tolist()
     theta = np.linalg.solve(a, bb)
     info = b.info(X3)
     assert info["means"][0] == pytest.approx(theta @ X3, rel=1e-12)
@@ -273,7 +275,7 @@ def test_linucb_sherman_morrison_matches_direct_inverse_after_many_updates():
         w = b.select(x)
         b.update(w, float(rng.standard_normal()), x)
     a = np.eye(100) + xs.T @ xs
-    a_inv = np.array(b.state_dict()["state"]["A_inv"][0])
+    a_inv = unpacked(b.state_dict()["state"]["A_inv"])[0]
     assert a_inv @ a == pytest.approx(np.eye(100), abs=1e-8)
 
 
@@ -463,3 +465,31 @@ def test_zooming_with_alpha_zero_stops_at_min_radius():
     # the activations stop (here after 7: the greedy longest-gap midpoints 0.05, 0.2, ...).
     assert np.min(np.diff(points)) > 0.1
     assert counts[20] == counts[-1] == len(points) <= 10
+
+
+def test_a_packed_array_comes_back_bit_for_bit():
+    a = np.random.default_rng(0).standard_normal((3, 4, 5)) * 1e-300
+    again = unpacked(json.loads(json.dumps(packed(a))))
+    assert again.shape == a.shape and again.tobytes() == a.tobytes()
+    with pytest.raises(ValueError, match="not a packed float array"):
+        unpacked({"shape": [2], "float64": "not base64!"})
+
+
+@pytest.mark.parametrize("name", ["linucb", "lints"])
+def test_a_linear_state_of_lists_still_loads_and_goes_on_alike(name):
+    """States written before the arrays were packed (nested lists) resume the same."""
+    rng = np.random.default_rng(1)
+    xs = rng.uniform(0, 5, (40, 100))
+    b = bandits.make(name, seed=3)
+    for x in xs[:20]:
+        b.update(b.select(x), float(rng.standard_normal()), x)
+    state = b.state_dict()
+    old = json.loads(json.dumps(state))
+    for key in ("A_inv", "b", "theta"):
+        old["state"][key] = unpacked(old["state"][key]).tolist()
+    resumed = bandits.from_state_dict(old)
+    for x in xs[20:]:
+        w = b.select(x)
+        assert np.array_equal(resumed.select(x), w)
+        b.update(w, 0.5, x)
+        resumed.update(w, 0.5, x)

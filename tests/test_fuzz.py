@@ -57,7 +57,7 @@ def options(command: str, paths: dict[str, str], tmp: Path, rng: random.Random) 
             "--bandit", pick(list(bandits.NAMES), BAD_WORDS, 0.1),
             "--iterations", pick(["1", "2", "3"], BAD_NUMBERS),
             "--seed", pick(["0", "5", "4294967295"], ["-1", "4294967296", "x", "1.5"]),
-            "--truth-layouts", pick(["1", "4"], BAD_NUMBERS),
+            "--truth-layouts", pick(["2", "4"], BAD_NUMBERS),
             "--max-steps", pick(["5", "30"], BAD_NUMBERS),
             "--frames-every", pick(["0", "1", "2"], ["-1", "x", "1e9999"]),
             "--threads", pick(["1"], ["0", "-1", "1000", "x"]),

@@ -34,8 +34,9 @@ class SkillSettings:
     tau: float | None = field(default=None, metadata={"range": (0.001, 10.0)})
     """the skills' entropy temperature: the oracle's at any tau, the shipped skills' at 0.05
     (the default) or 0.1; a directory's skills must have been trained at it"""
-    truth_layouts: int = field(default=LAYOUTS, metadata={"range": (1, MAX_LAYOUTS)})
-    """fixed random layouts behind the oracle's expected returns (kept on disk between runs)"""
+    truth_layouts: int = field(default=LAYOUTS, metadata={"range": (2, MAX_LAYOUTS)})
+    """fixed random layouts behind the oracle's expected returns (kept on disk between runs; at
+    least 2, which a standard error needs)"""
     max_steps: int = field(default=1000, metadata={"range": (1, MAX_STEPS)})
     """step limit of an episode"""
     compose: Literal["eq9", "max-weighted"] = "eq9"

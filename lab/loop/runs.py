@@ -100,6 +100,7 @@ class Runs:
         self.weight_sums = np.zeros((len(source.names), len(specs)))
         """each run's chosen weights summed: their mean is the paper's best-weight estimate"""
         self.last_weights = np.full((len(source.names), len(specs)), np.nan)
+        self._oracles: dict[tuple, dict[str, Any]] = {}
         self.configs = [{**self.run_config(i), **(config or {})} for i in range(len(specs))]
         self.recordings = []
         keep = int(state["t"]) if state else None
@@ -133,10 +134,18 @@ class Runs:
         }
         preference = self.preferences[i]
         if not preference.contextual:
-            values, cost = preference.values(), preference.step_cost
+            config["oracle"] = self._oracle(preference)
+        return config
+
+    def _oracle(self, preference: Preference) -> dict[str, Any]:
+        """What the truth says of a context-free preference (its mu(w), w*, mu*), computed once
+        for all the runs that share its values and step cost."""
+        values, cost = preference.values(), preference.step_cost
+        key = (tuple(values.tolist()), cost)
+        if key not in self._oracles:
             best = self.truth.best(values, cost)
             grid = {"w": GRID.tolist()} if self.truth.n_skills == 2 else {}
-            config["oracle"] = {
+            self._oracles[key] = {
                 **grid,
                 "weights": self.truth.weights.tolist(),
                 "mu": self.truth.curve(values, cost).tolist(),
@@ -148,7 +157,7 @@ class Runs:
                 "best_mean_reward": best.mean_reward,
                 "best_standard_error": best.standard_error,
             }
-        return config
+        return self._oracles[key]
 
     def step_all(self) -> None:
         """One iteration of Algorithm 1 in every run."""
