@@ -24,8 +24,9 @@ one invocation:
    the same bandits, truth and recordings) over the first `--sequential-iterations`, against
    the same iterations of 1 (goal >= 20x).
 
-It checks that all loops gave every run the same returns, and extrapolates the full sweep
-(1000 iterations) from 2 (the Table 1 goal: <= 75 s on the 2-core machine).
+It checks that all loops gave every run the same returns. A slice's times are mostly fixed
+costs (the workers' start-up, opening, compacting and closing 200 recordings): whole sweeps are
+timed by `benchmarks/sweep_wall.py`.
 """
 
 from __future__ import annotations
@@ -74,8 +75,10 @@ class CountedSource:
 
 def batched(
     specs: list[RunSpec], source: SkillSource, truth: Truth, iterations: int, out: Path
-) -> tuple[list[np.ndarray], list[float]]:
-    """Every run's returns, and the time after each iteration."""
+) -> tuple[list[np.ndarray], list[float], float]:
+    """Every run's returns, the time after each iteration, and the whole time (the recordings
+    opened and closed too, as a sweep's group does)."""
+    opened = time.perf_counter()
     runs = Runs(
         specs,
         source,
@@ -90,7 +93,7 @@ def batched(
         runs.step_all()
         after.append(time.perf_counter() - start)
     runs.close()
-    return [np.array(r) for r in runs.rewards], after
+    return [np.array(r) for r in runs.rewards], after, time.perf_counter() - opened
 
 
 def on_every_core(settings: SweepSettings, specs: list[RunSpec]) -> tuple[list[np.ndarray], float]:
@@ -179,7 +182,8 @@ def main() -> None:
         with skills.use_threads(args.threads):
             source = CountedSource(settings.open_source())
             truth = settings.open_truth(source.source, lambda line: None)
-            one, after = batched(specs, source, truth, args.iterations, Path(scratch) / "one")
+            one_out = Path(scratch) / "one"
+            one, after, one_s = batched(specs, source, truth, args.iterations, one_out)
         every, every_s = on_every_core(settings, specs)
         limit = roofline(args.skills, source.batches, args.workers, args.threads)
         few = args.sequential_iterations
@@ -187,18 +191,17 @@ def main() -> None:
             start = time.perf_counter()
             slow = sequential(specs, source.source, truth, few, Path(scratch) / "sequential")
             sequential_s = time.perf_counter() - start
-    one_s = after[-1]
     frames = sum(source.batches)
     share = every_s / limit
     ratio = sequential_s / after[few - 1]
-    full = every_s * 1000 / args.iterations
     same_every = sum(float(np.mean(r)) == m for r, m in zip(one, every, strict=True))
     same_slow = sum(np.array_equal(a[:few], b) for a, b in zip(one, slow, strict=True))
     episodes = len(specs) * args.iterations
     print(
         f"slice: {len(specs)} runs x {args.iterations} iterations = {episodes:,} episodes, skills "
         f"{args.skills}, {args.threads} torch thread(s) a process, {args.workers} worker(s)\n"
-        f"batched, one process:     {one_s:.1f} s; its skills evaluated {frames:,} frames in "
+        f"batched, one process:     {one_s:.1f} s ({after[-1]:.1f} s of iterations, the rest "
+        f"opening and closing the recordings); its skills evaluated {frames:,} frames in "
         f"{len(source.batches):,} batches (mean {frames / len(source.batches):.0f})\n"
         f"lab sweep, {args.workers} worker(s):   {every_s:.1f} s (start-up included), "
         f"{one_s / every_s:.2f}x one process\n"
@@ -207,8 +210,6 @@ def main() -> None:
         f"{'met' if share <= 1.5 else 'MISSED'})\n"
         f"sequential loop, {few} iterations: {sequential_s:.1f} s against {after[few - 1]:.1f} s "
         f"batched: {ratio:.1f}x (goal >= 20x: {'met' if ratio >= 20 else 'MISSED'})\n"
-        f"full Table 1 sweep extrapolated: {full:.0f} s (goal <= 75 s: "
-        f"{'met' if full <= 75 else 'MISSED'})\n"
         f"same returns: lab sweep {same_every} of {len(specs)} runs, sequential {same_slow} of "
         f"{len(specs)}\nload average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     )
