@@ -181,8 +181,8 @@ def stick_breaking(u: list[float]) -> np.ndarray:
 
 def packed(array: np.ndarray) -> dict[str, Any]:
     """A float array as JSON, exactly: its shape and its float64 bytes (little-endian) in
-    base64. (As a list a LinUCB state's 110,000 floats are 2.5 MB of JSON text and take tens of
-    milliseconds to write; packed, a third of that and under one.)"""
+    base64. (As lists a LinUCB state's 112,000 floats are 2.5 MB of JSON text, 57 ms to write;
+    packed, 1.2 MB and 3 ms.)"""
     a = np.ascontiguousarray(array, dtype="<f8")
     return {"shape": list(a.shape), "float64": base64.b64encode(a.tobytes()).decode("ascii")}
 
