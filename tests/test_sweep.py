@@ -18,7 +18,7 @@ from conftest import STOPPED
 from lab.cli import main
 from lab.commands.sweep import SweepSettings
 from lab.loop.paper import TABLE_1, table_1_specs
-from lab.loop.sweep import parts, saved_runs
+from lab.loop.sweep import RUN_COST, parts, saved_runs
 from lab.record.reader import read_run, recording_id
 
 SMALL = [
@@ -283,10 +283,11 @@ def test_the_local_parts_hold_every_run_once_and_keep_each_bandits_runs_together
     found = parts(specs, k)
     assert len(found) == k
     assert sorted(s.name for part in found for s in part) == sorted(s.name for s in specs)
-    if k <= 8:  # one part per algorithm or more: HOO's and Zooming's new weights apart
+    if k <= 8:  # as many algorithms as parts or more: each algorithm's runs in one part
         homes = {
             bandit: {i for i, part in enumerate(found) for s in part if s.bandit == bandit}
             for bandit in TABLE_1
         }
         assert all(len(home) == 1 for home in homes.values()), homes
-        assert homes["hoo"] != homes["zooming"]
+    costs = [sum(RUN_COST.get(s.bandit, 1.0) for s in part) for part in found]
+    assert max(costs) - min(costs) <= 25 * max(RUN_COST.values()), costs  # within a piece

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-import bandits
 import lab
 import skills
 from lab.loop.results import RunResult
@@ -64,10 +63,10 @@ class Group:
         return self.directory / "checkpoints" / f"{self.name}.json"
 
 
-CONTINUOUS_COST = 3
-"""A continuous bandit's run costs about this many of another's: the weights it chooses are
-new, and the truth plays each new weight on every layout (measured: HOO and Zooming, 100
-iterations of the paper's sweep, about 3x)."""
+RUN_COST = {"hoo": 1.8, "linucb": 1.4, "lints": 1.3}
+"""What a run of these bandits costs in a sweep against a run of another (1), measured: each
+algorithm's 25 runs of Table 1, by themselves for 1,000 iterations with the shipped skills, took
+38.3 s (HOO), 29.2 s (LinUCB), 27.4 s (LinTS) and 19.9 to 22.3 s (the other five) of CPU."""
 
 
 def groups(
@@ -102,13 +101,13 @@ def groups(
 
 
 def parts(specs: list[RunSpec], k: int) -> list[list[RunSpec]]:
-    """The runs in k parts of about equal cost, each algorithm's runs kept together where that
-    leaves enough pieces (its runs choose alike, so the truth plays each of their new weights
-    once): pieces are the algorithms' runs, the costliest halved (by seed) while there are
-    fewer than k; then each piece, costliest first, joins the cheapest part so far."""
+    """The runs in k parts of about equal cost (`RUN_COST`), each algorithm's runs kept together
+    where that leaves enough pieces (its runs choose alike, so the truth plays each of their new
+    weights once): pieces are the algorithms' runs, the costliest halved (by seed) while there
+    are fewer than k; then each piece, costliest first, joins the cheapest part so far."""
 
-    def cost(piece: list[RunSpec]) -> int:
-        return sum(CONTINUOUS_COST if s.bandit in bandits.CONTINUOUS else 1 for s in piece)
+    def cost(piece: list[RunSpec]) -> float:
+        return sum(RUN_COST.get(spec.bandit, 1.0) for spec in piece)
 
     algorithms = dict.fromkeys(spec.bandit for spec in specs)
     pieces = [[s for s in specs if s.bandit == name] for name in algorithms]
