@@ -68,7 +68,7 @@ def execute_in_processes(
             try:
                 kind, name, payload = news.get(timeout=POLL_S)
             except queue.Empty:
-                check_alive(workers, finished)
+                check_alive(workers, jobs, finished)
                 continue
             if kind == "advanced":
                 advanced(name, payload)
@@ -96,12 +96,14 @@ def blas_threads(threads: int) -> Iterator[None]:
             del os.environ[name]
 
 
-def check_alive(workers: list[multiprocessing.Process], finished: dict[str, Any]) -> None:
+def check_alive(
+    workers: list[multiprocessing.Process], jobs: list[Group], finished: dict[str, Any]
+) -> None:
     """RuntimeError if a worker ended without its results (killed: by the system, say)."""
-    for worker, job in ((w, w.name.removeprefix("lab sweep ")) for w in workers):
-        if worker.exitcode is not None and job not in finished:
+    for worker, job in zip(workers, jobs, strict=True):
+        if worker.exitcode is not None and job.name not in finished:
             raise RuntimeError(
-                f"the worker process of group {job} ended with exit code {worker.exitcode} "
+                f"the worker process of group {job.name} ended with exit code {worker.exitcode} "
                 "before its results; the same command resumes from the last checkpoint"
             )
 
