@@ -12,6 +12,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -532,9 +533,20 @@ def test_lab_gui_compose_max_weighted_plays_and_scores_the_original_codes_rule(t
         eq9.close()
 
 
-def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp_path):
+def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp_path, monkeypatch):
     """The truth over the layouts is computed in the background: the page shows its progress,
     refuses a run until it is ready, then shows the oracle's numbers."""
+    held = threading.Event()
+
+    class HeldTruth(Truth):
+        """The real truth, held back until the test lets it go (it takes a second or two now,
+        and a click raced it)."""
+
+        def tabulate(self, *args, **kwargs):
+            held.wait(60)
+            return super().tabulate(*args, **kwargs)
+
+    monkeypatch.setattr("lab.gui.skills_panel.Truth", HeldTruth)
     with skills.use_threads(1):
         session = Session("oracle", truth_layouts=4000, max_steps=200)
         served = LiveGui(session, "127.0.0.1", free_ports(1)[0])
@@ -542,17 +554,19 @@ def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp
         assert session.truth is None  # served at once, not after the truth
         page = browser.new_context(viewport={"width": 1500, "height": 1000}).new_page()
         page.goto(served.url)
-        shows(page, "loading skills 'oracle' and the oracle's truth over 4000 layouts: ")
+        shows(page, "loading skills 'oracle' and the oracle's truth over 4000 layouts: 0%")
         page.get_by_role("tab", name="Bandit mode").click()
         click(page, "Start")
         shows(page, "(start the run when they are ready)")
         assert session.run is None
+        held.set()
         shows(page, "oracle: w* = ")  # the truth is ready: its numbers replace the progress
         assert session.truth is not None and session.truth.progress == 1.0
         skills_line = page.locator("p").filter(has_text="2 skills, in the order of their")
         expect(skills_line).not_to_contain_text("loading")
         page.context.close()
     finally:
+        held.set()
         served.close()
 
 
