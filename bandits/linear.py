@@ -15,9 +15,11 @@ and maintain ``A_w^-1`` directly by the Sherman-Morrison formula, O(d^2) per upd
 * ``lints``: linear Thompson sampling (Agrawal & Goyal 2013, "Thompson sampling for contextual
   bandits with linear payoffs", Alg. 1, one model per arm): draw
   ``theta~_w ~ N(theta_w, v^2 A_w^-1)`` with ``v = R * sqrt(24 / epsilon * d * ln(1 / delta))``
-  for every arm, play the arm maximising ``theta~_w . x``. Draws are ``theta_w + v * L_w z``
-  with ``L_w`` the Cholesky factor of ``A_w^-1`` (recomputed for the updated arm only) and
-  ``z`` standard normal, so they do not depend on the BLAS build's SVD.
+  for every arm, play the arm maximising ``theta~_w . x``. Only the score ``theta~_w . x`` is
+  used, and it is normal, ``N(theta_w . x, v^2 x^T A_w^-1 x)``, independently per arm (disjoint
+  models): so each arm's score is drawn directly, ``theta_w . x + v sqrt(x^T A_w^-1 x) z_w``
+  with ``z_w`` standard normal. The choices have exactly Alg. 1's distribution, without a d x d
+  Cholesky factor per update or d normals per arm and round.
 
 Contexts are vectors of ``context_dim`` finite numbers (the paper: d = 100, x in [0, 5]^100).
 """
@@ -84,7 +86,7 @@ class LinearBandit(ArmsBandit):
         for i, (arm, x_i, reward) in enumerate(zip(choices, x, rewards, strict=True)):
             a_inv = rows.A_inv[i, arm]  # in place: one arm's d x d matrix per row
             u = a_inv @ x_i
-            np.matmul(u[:, None], (u / (1.0 + x_i @ u))[None, :], out=step)
+            np.dot(u[:, None], (u / (1.0 + x_i @ u))[None, :], out=step)  # BLAS: 4x matmul's
             a_inv -= step
             b = rows.b[i, arm]
             b += reward * x_i
@@ -210,10 +212,9 @@ class LinTS(LinearBandit):
             24.0 / self.epsilon * self.context_dim * math.log(1 / self.delta)
         )
         self.params.update(R=self.R, delta=self.delta, epsilon=self.epsilon)
-        self._chol = np.linalg.cholesky(self.A_inv)
         self.last_scores = np.full(self.n_arms, np.nan)
 
-    batch_arrays = ("counts", "A_inv", "b", "theta", "_chol", "last_scores", "arms")
+    batch_arrays = ("counts", "A_inv", "b", "theta", "last_scores", "arms")
 
     def _row_params(self) -> dict[str, float]:
         return {"v": self.v}
@@ -221,23 +222,13 @@ class LinTS(LinearBandit):
     @classmethod
     def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
         assert x is not None
-        theta = rows.theta
-        z = np.stack([rng.standard_normal(theta.shape[1:]) for rng in rows.rngs])
-        draws = theta + rows.v[:, None, None] * (rows._chol @ z[:, :, :, None])[:, :, :, 0]
-        rows.last_scores[...] = (draws @ x[:, :, None])[:, :, 0]
+        mean, width = cls.estimates_rows(rows, x)
+        z = np.stack([rng.standard_normal(mean.shape[1]) for rng in rows.rngs])
+        rows.last_scores[...] = mean + rows.v[:, None] * width * z
         return argmax_rows(rows.last_scores, rows.rngs, rows.ties)
-
-    @classmethod
-    def _learn_rows(
-        cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
-    ) -> None:
-        super()._learn_rows(rows, choices, rewards, x)
-        chosen = (np.arange(len(choices)), choices)
-        rows._chol[chosen] = np.linalg.cholesky(rows.A_inv[chosen])
 
     def _load(self, state: dict[str, Any]) -> None:
         super()._load(state)
-        self._chol = np.linalg.cholesky(self.A_inv)
         self.last_scores = np.full(self.n_arms, np.nan)
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:

@@ -51,7 +51,7 @@ GOLDEN = {
         0.65625,
     ],
     "linucb": [1.0, 0.6, 0.7, 0.9, 0.4, 0.5, 0.8, 0.0, 0.1, 0.2, 0.3, 0.8, 0.9, 0.4, 0.7, 0.6],
-    "lints": [0.9, 0.4, 0.8, 0.8, 0.4, 0.2, 1.0, 0.5, 0.7, 0.1, 0.7, 0.6, 0.4, 0.0, 0.1, 0.3],
+    "lints": [0.7, 0.4, 0.1, 0.1, 0.5, 0.3, 0.8, 0.2, 0.0, 0.4, 0.8, 0.6, 0.3, 0.3, 0.4, 0.2],
 }
 
 
@@ -296,16 +296,42 @@ def test_lints_v_by_hand():
     assert b.v == pytest.approx(0.3 * math.sqrt(24 / 0.4 * 3 * math.log(1 / 0.2)), rel=1e-15)
 
 
-def test_lints_draw_is_mean_plus_v_times_the_cholesky_factor_times_normals():
+def test_lints_score_is_theta_x_plus_v_times_its_standard_deviation_times_a_normal():
+    """theta~ . x for theta~ ~ N(theta, v^2 A^-1) is N(theta . x, v^2 x^T A^-1 x): the score is
+    drawn as that normal, one standard normal per arm from the bandit's generator."""
     b = one_arm_linear("lints", R=0.2, epsilon=0.5, delta=0.1)
     a = np.array([[2.0, 2.0, 0.0], [2.0, 6.0, 3.0], [0.0, 3.0, 10.0]])  # I + x1x1^T + x2x2^T
     theta = np.linalg.solve(a, X1 - 2.0 * X2)
     z = np.random.Generator(np.random.PCG64())
     z.bit_generator.state = b.state_dict()["rng"]
-    draw = theta + b.v * np.linalg.cholesky(np.linalg.inv(a)) @ z.standard_normal((1, 3))[0]
+    std = b.v * math.sqrt(X3 @ np.linalg.solve(a, X3))
+    score = theta @ X3 + std * z.standard_normal(1)[0]
     b.select(X3)
-    assert b.info(X3)["last_scores"][0] == pytest.approx(draw @ X3, rel=1e-9)
-    assert b.info(X3)["std"][0] == pytest.approx(b.v * math.sqrt(X3 @ np.linalg.solve(a, X3)))
+    assert b.info(X3)["last_scores"][0] == pytest.approx(score, rel=1e-9)
+    assert b.info(X3)["std"][0] == pytest.approx(std)
+
+
+def test_lints_scores_have_the_normal_law_of_theta_draws_x():
+    """Over 20,000 rounds from one state, the drawn scores' mean and standard deviation per arm
+    are those of theta~ . x with theta~ ~ N(theta_w, v^2 A_w^-1) drawn whole (Alg. 1)."""
+    rng = np.random.default_rng(2)
+    b = bandits.make("lints", seed=0, R=0.05, context_dim=4, arms=TWO_ARMS)
+    for _ in range(30):
+        x = rng.uniform(0.0, 5.0, 4)
+        w = b.select(x)
+        b.update(w, float(w[0] * x[0] - x[1]) / 5 + rng.normal(0.0, 0.1), x)
+    x = rng.uniform(0.0, 5.0, 4)
+    state = b.state_dict()
+    scores = []
+    for seed in range(20_000):  # the state, each time with a generator of its own
+        b.load_state_dict({**state, "rng": np.random.PCG64(seed).state})
+        b.select(x)
+        scores.append(b.info(x)["last_scores"])
+    whole = np.array(
+        [rng.multivariate_normal(b.theta[k], b.v**2 * b.A_inv[k], 20_000) @ x for k in range(2)]
+    ).T
+    np.testing.assert_allclose(np.mean(scores, 0), whole.mean(0), atol=0.05 * whole.std(0).max())
+    np.testing.assert_allclose(np.std(scores, 0), whole.std(0), rtol=0.03)
 
 
 def test_lints_with_r_zero_is_greedy():
