@@ -19,7 +19,8 @@ and maintain ``A_w^-1`` directly by the Sherman-Morrison formula, O(d^2) per upd
   used, and it is normal, ``N(theta_w . x, v^2 x^T A_w^-1 x)``, independently per arm (disjoint
   models): so each arm's score is drawn directly, ``theta_w . x + v sqrt(x^T A_w^-1 x) z_w``
   with ``z_w`` standard normal. The choices have exactly Alg. 1's distribution, without a d x d
-  Cholesky factor per update or d normals per arm and round.
+  Cholesky factor per update or d normals per arm and round. (A state saved when theta~ was
+  drawn whole holds the same arrays: it loads, and goes on with these draws.)
 
 Contexts are vectors of ``context_dim`` finite numbers (the paper: d = 100, x in [0, 5]^100).
 """
@@ -85,8 +86,8 @@ class LinearBandit(ArmsBandit):
         step = np.empty(rows.A_inv.shape[2:])
         for i, (arm, x_i, reward) in enumerate(zip(choices, x, rewards, strict=True)):
             a_inv = rows.A_inv[i, arm]  # in place: one arm's d x d matrix per row
-            u = a_inv @ x_i
-            np.dot(u[:, None], (u / (1.0 + x_i @ u))[None, :], out=step)  # BLAS: 4x matmul's
+            u = a_inv @ x_i  # the rank-one step through BLAS (np.dot: 4x faster than matmul)
+            np.dot(u[:, None], (u / (1.0 + x_i @ u))[None, :], out=step)
             a_inv -= step
             b = rows.b[i, arm]
             b += reward * x_i

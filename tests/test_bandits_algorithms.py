@@ -313,7 +313,8 @@ def test_lints_score_is_theta_x_plus_v_times_its_standard_deviation_times_a_norm
 
 def test_lints_scores_have_the_normal_law_of_theta_draws_x():
     """Over 20,000 rounds from one state, the drawn scores' mean and standard deviation per arm
-    are those of theta~ . x with theta~ ~ N(theta_w, v^2 A_w^-1) drawn whole (Alg. 1)."""
+    are those of theta~ . x with theta~ ~ N(theta_w, v^2 A_w^-1) drawn whole (Alg. 1), and the
+    arms' scores are uncorrelated."""
     rng = np.random.default_rng(2)
     b = bandits.make("lints", seed=0, R=0.05, context_dim=4, arms=TWO_ARMS)
     for _ in range(30):
@@ -332,6 +333,7 @@ def test_lints_scores_have_the_normal_law_of_theta_draws_x():
     ).T
     np.testing.assert_allclose(np.mean(scores, 0), whole.mean(0), atol=0.05 * whole.std(0).max())
     np.testing.assert_allclose(np.std(scores, 0), whole.std(0), rtol=0.03)
+    assert abs(np.corrcoef(np.array(scores).T)[0, 1]) < 0.03  # arms drawn independently
 
 
 def test_lints_with_r_zero_is_greedy():

@@ -533,17 +533,20 @@ def test_lab_gui_compose_max_weighted_plays_and_scores_the_original_codes_rule(t
         eq9.close()
 
 
-def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp_path, monkeypatch):
+def test_the_page_is_served_before_the_truth_and_shows_its_progress(
+    browser, tmp_path, monkeypatch, request
+):
     """The truth over the layouts is computed in the background: the page shows its progress,
     refuses a run until it is ready, then shows the oracle's numbers."""
     held = threading.Event()
+    request.addfinalizer(held.set)  # whatever fails, the loader thread goes on
 
     class HeldTruth(Truth):
         """The real truth, held back until the test lets it go (it takes a second or two now,
         and a click raced it)."""
 
         def tabulate(self, *args, **kwargs):
-            held.wait(60)
+            held.wait(300)
             return super().tabulate(*args, **kwargs)
 
     monkeypatch.setattr("lab.gui.skills_panel.Truth", HeldTruth)
@@ -566,7 +569,6 @@ def test_the_page_is_served_before_the_truth_and_shows_its_progress(browser, tmp
         expect(skills_line).not_to_contain_text("loading")
         page.context.close()
     finally:
-        held.set()
         served.close()
 
 
