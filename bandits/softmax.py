@@ -58,25 +58,21 @@ class Softmax(FiniteBandit):
 
     @classmethod
     def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        """Per row: an untried arm while there is one (ties by the row's rule), then an arm
+        drawn by Eq. 11."""
         untried = rows.counts == 0
         exploring = untried.any(axis=1)
         choices = np.zeros(len(exploring), dtype=np.int64)
-        for part, pick in ((exploring, cls._untried_rows), (~exploring, cls._drawn_rows)):
-            if part.any():
-                which = np.flatnonzero(part)
-                choices[which] = pick(rows, which, untried[which])
+        if exploring.any():
+            which = np.flatnonzero(exploring)
+            ties = [rows.ties[i] for i in which]
+            rngs = [rows.rngs[i] for i in which]
+            choices[which] = argmax_rows(untried[which].astype(float), rngs, ties)
+        if not exploring.all():
+            which = np.flatnonzero(~exploring)
+            rngs = [rows.rngs[i] for i in which]
+            choices[which] = draw_rows(cls.probabilities_rows(rows)[which], rngs)
         return choices
-
-    @classmethod
-    def _untried_rows(cls, rows: Rows, which: np.ndarray, untried: np.ndarray) -> np.ndarray:
-        """An untried arm per row (ties by each row's rule)."""
-        picks = [rows.ties[i] for i in which]
-        return argmax_rows(untried.astype(float), [rows.rngs[i] for i in which], picks)
-
-    @classmethod
-    def _drawn_rows(cls, rows: Rows, which: np.ndarray, untried: np.ndarray) -> np.ndarray:
-        """An arm drawn by Eq. 11 per row."""
-        return draw_rows(cls.probabilities_rows(rows)[which], [rows.rngs[i] for i in which])
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """``arms``, ``counts``, ``means`` and ``probabilities`` (Eq. 11; NaN until all tried)."""
