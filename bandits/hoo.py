@@ -26,14 +26,14 @@ given ``horizon`` while n <= horizon, otherwise the next power of two (anytime, 
 While H is fixed, a node off the played path keeps its count, mean and subtree, hence its U and
 B: updating the path alone gives exactly the values of the paper's whole-tree update, at
 O(depth) a round. The path's U-values are computed at once (over the runs of a batch, too:
-``bandits.batch``) and its B-values in closed form: unrolling ``B_k = min(U_k, max(B_{k+1},
-S_{k+1}))`` (S the off-path sibling's B) gives ``B_k = max(max_{j>k} min(U_k..U_{j-1}, S_j),
-min(U_k..U_leaf))``, exact since min and max only pick values. Each node keeps the walk's
-decision (the child with the larger B, or a tie to break), refreshed with its children's B, so
-the walk follows one pointer a level. When H changes (O(log n) times) every node's U and B is
-recomputed once, bottom-up: O(n) then, O(1) amortised. With ``horizon=T`` and T rounds this
-is the truncated HOO with a known horizon (and PyXAB's ``T_HOO``, whose U uses ln of its
-``rounds``); the paper's anytime HOO uses ln n, which H(n) bounds within a factor 2 of n.
+``bandits.batch``) and its B-values one level at a time from the leaf up, ``B_k = min(U_k,
+max(B_{k+1}, S_{k+1}))`` (S the off-path sibling's B), each level for every run at once. Each
+node keeps the walk's decision (the child with the larger B, or a tie to break), refreshed with
+its children's B, so the walk follows one pointer a level. When H changes (O(log n) times)
+every node's U and B is recomputed once, bottom-up: O(n) then, O(1) amortised. With
+``horizon=T`` and T rounds this is the truncated HOO with a known horizon (and PyXAB's
+``T_HOO``, whose U uses ln of its ``rounds``); the paper's anytime HOO uses ln n, which H(n)
+bounds within a factor 2 of n.
 
 Ties between the two children's B-values follow the ``ties`` rule (the paper flips a fair coin;
 PyXAB's scan picks the right child, ``ties="last"``).
@@ -41,7 +41,6 @@ PyXAB's scan picks the right child, ``ties="last"``).
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, ClassVar
 
@@ -61,12 +60,6 @@ from bandits._rows import Rows
 
 ROOM = 64
 """Nodes a new tree has room for before its arrays grow (they double)."""
-
-
-@functools.cache
-def _upper(n: int) -> np.ndarray:
-    """The mask ``j >= k`` over an n x n grid (k rows, j columns)."""
-    return np.triu(np.ones((n, n), dtype=bool))
 
 
 def decisions(b_left: np.ndarray, b_right: np.ndarray, left: np.ndarray) -> np.ndarray:
@@ -253,11 +246,11 @@ class HOO(Bandit):
         room: int,
     ) -> None:
         """Count the reward along each row's played path and refresh the path's U, B and walk
-        steps (the closed form of the module docstring), every row at once."""
+        steps, every row at once."""
         lengths = np.array([len(p) for p in paths])
         n_rows, longest = len(paths), int(lengths.max())
-        # Short paths are padded with their leaf: the duplicates neither lower a minimum nor
-        # add a larger term to a maximum of the closed form, so B comes out the same.
+        # Short paths are padded with their leaf: at the leaf, min(U, max(U, S)) = U, so the
+        # duplicates leave its B, and every B above it, as they are.
         node = np.array([p + p[-1:] * (longest - len(p)) for p in paths], dtype=np.int64)
         at = node + (np.arange(n_rows) * room)[:, None]
         played = at[np.arange(longest) < lengths[:, None]]
@@ -268,10 +261,9 @@ class HOO(Bandit):
         n = count[at]
         u = total[at] / n + np.sqrt(two_log_h[:, None] / n) + rows._smooth.reshape(-1)[at]
         s = b_all[at[:, 1:] - 1 + 2 * (node[:, 1:] % 2)]  # the siblings' B
-        upper = _upper(longest)
-        u_min = np.minimum.accumulate(np.where(upper, u[:, None, :], math.inf), axis=2)
-        via = np.minimum(u_min[:, :, :-1], s[:, None, :])
-        b = np.maximum(np.where(upper[:, :-1], via, -math.inf).max(axis=2), u_min[:, :, -1])
+        b = u.copy()  # the leaf's B is its U: its children are unplayed, or it has none
+        for k in range(longest - 2, -1, -1):
+            np.minimum(u[:, k], np.maximum(b[:, k + 1], s[:, k]), out=b[:, k])
         u_all[at] = u
         b_all[at] = b
         kids = node[:, 1:] - 1 + node[:, 1:] % 2
