@@ -165,18 +165,21 @@ def effective_horizon(n: int, horizon: int | None) -> int:
     return 1 << max(n - 1, 0).bit_length()
 
 
-def stick_breaking(u: list[float]) -> np.ndarray:
-    """Map a point of the unit box [0, 1]^(n-1) onto the simplex of n weights.
+def stick_breaking(u: Any) -> np.ndarray:
+    """Map points of the unit box [0, 1]^(n-1) (the last axis of ``u``) onto the simplex of n
+    weights.
 
     ``w_1 = u_1``, ``w_k = u_k * prod_{j<k} (1 - u_j)``, ``w_n = prod_j (1 - u_j)``; for two
     skills this is ``(u, 1 - u)``.
     """
-    w, rest = [], 1.0
-    for uk in u:
-        w.append(uk * rest)
-        rest *= 1.0 - uk
-    w.append(rest)
-    return np.array(w)
+    u = np.asarray(u, dtype=float)
+    w = np.empty((*u.shape[:-1], u.shape[-1] + 1))
+    rest = np.ones(u.shape[:-1])
+    for k in range(u.shape[-1]):
+        w[..., k] = u[..., k] * rest
+        rest = rest * (1.0 - u[..., k])
+    w[..., -1] = rest
+    return w
 
 
 def packed(array: np.ndarray) -> dict[str, Any]:

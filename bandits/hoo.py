@@ -118,7 +118,7 @@ class HOO(Bandit):
         self._path: list[int] | None = None
         self._allot(1, [0], [0.0], [[0.0] * self.dim], [[1.0] * self.dim])
         self._log_h = 0.0
-        self._expand(0)
+        self._expand_rows(Rows.alone(self), [0], [0])
 
     # -- the tree ------------------------------------------------------------------------
 
@@ -138,22 +138,31 @@ class HOO(Bandit):
         self._total[:size] = total
         self._smooth[:size] = np.array(self._smoothness)[self._depth]
 
-    def _expand(self, node: int) -> None:
-        """Give ``node`` two unplayed children (halves along dimension depth mod d); the
-        arrays must have room for them (their spare room is unplayed: count 0, U = B = inf)."""
-        k = self._depth[node] % self.dim
-        left = len(self._depth)
-        lo, hi = self._lo, self._hi
-        lo[left : left + 2] = lo[node]
-        hi[left : left + 2] = hi[node]
-        hi[left, k] = lo[left + 1, k] = 0.5 * (lo[node, k] + hi[node, k])
-        self._left[node] = left
-        self._next[node] = -left  # two unplayed children: B = +inf ties
-        self._depth += [self._depth[node] + 1] * 2
-        self._parent += [node, node]
-        self._left += [-1, -1]
-        self._next += [0, 0]
-        self._smooth[left] = self._smooth[left + 1] = self._smoothness[self._depth[node] + 1]
+    @classmethod
+    def _expand_rows(cls, rows: Rows, which: list[int], nodes: list[int]) -> None:
+        """Give node ``nodes[j]`` of row ``which[j]`` two unplayed children (halves along
+        dimension depth mod d), every row at once; the arrays must have room for them (their
+        spare room is unplayed: count 0, U = B = inf)."""
+        lefts, dims, smooth = [], [], []
+        for i, node in zip(which, nodes, strict=True):
+            b: HOO = rows.members[i]
+            left, depth = len(b._depth), b._depth[node]
+            b._left[node] = left
+            b._next[node] = -left  # two unplayed children: B = +inf ties
+            b._depth += [depth + 1] * 2
+            b._parent += [node, node]
+            b._left += [-1, -1]
+            b._next += [0, 0]
+            lefts.append(left)
+            dims.append(depth % b.dim)
+            smooth.append(b._smoothness[depth + 1])
+        r, node, left, k = (np.array(v, dtype=np.int64) for v in (which, nodes, lefts, dims))
+        lo, hi = rows._lo, rows._hi
+        for kid in (left, left + 1):
+            lo[r, kid] = lo[r, node]
+            hi[r, kid] = hi[r, node]
+            rows._smooth[r, kid] = smooth
+        hi[r, left, k] = lo[r, left + 1, k] = 0.5 * (lo[r, node, k] + hi[r, node, k])
 
     def _refresh_all(self) -> None:
         """Recompute every node's U, B and walk step, bottom-up (children before parents)."""
@@ -176,9 +185,6 @@ class HOO(Bandit):
         kids = left[inner]
         steps[inner] = decisions(b[kids], b[kids + 1], kids)
         self._next = steps.tolist()
-
-    def _midpoint(self, node: int) -> list[float]:
-        return (0.5 * (self._lo[node] + self._hi[node])).tolist()
 
     def _path_to(self, node: int) -> list[int]:
         """The nodes from the root down to ``node``."""
@@ -205,7 +211,13 @@ class HOO(Bandit):
         return node
 
     def _weight_of(self, choice: int) -> np.ndarray:
-        return stick_breaking(self._midpoint(choice))
+        return self._weights_rows(Rows.alone(self), np.array([choice]))[0]
+
+    @classmethod
+    def _weights_rows(cls, rows: Rows, choices: np.ndarray) -> np.ndarray:
+        """Each row's weights: the midpoint of its chosen node's cell, mapped onto the simplex."""
+        at = np.arange(len(choices)), choices
+        return stick_breaking(0.5 * (rows._lo[at] + rows._hi[at]))
 
     def _learn(self, choice: int, reward: float, x: np.ndarray | None) -> None:
         self._learn_rows(Rows.alone(self), np.array([choice]), np.array([reward]), None)
@@ -220,17 +232,19 @@ class HOO(Bandit):
         if need > room:
             rows.regrow(max(need, 2 * room))
             room = rows._count.shape[1]
-        paths, changed, log_h = [], [], []
-        for b, choice in zip(members, choices.tolist(), strict=True):
+        paths, changed, log_h, grow, leaves = [], [], [], [], []
+        for i, (b, choice) in enumerate(zip(members, choices.tolist(), strict=True)):
             path = b._path if b._path and b._path[-1] == choice else b._path_to(choice)
             b._path = None
             if b._left[choice] < 0 and b._depth[choice] < b.max_depth:
-                b._expand(choice)
+                grow.append(i)
+                leaves.append(choice)
             paths.append(path)
             new = math.log(effective_horizon(b.t + 1, b.horizon))
             changed.append(new != b._log_h)
             b._log_h = new
             log_h.append(new)
+        cls._expand_rows(rows, grow, leaves)
         cls._learn_paths(rows, paths, rewards, 2.0 * np.array(log_h), room)
         for b, full in zip(members, changed, strict=True):
             if full:
@@ -336,4 +350,4 @@ class HOO(Bandit):
             if not any(count[k] for k in kids):
                 break
             node = max(kids, key=lambda k: (count[k], total[k] / max(count[k], 1), -k))
-        return stick_breaking(self._midpoint(node))
+        return self._weight_of(node)
