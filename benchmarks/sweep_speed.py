@@ -111,7 +111,7 @@ def infer(skill_names: str, batches: list[int], threads: int, go: Event, told) -
         source = load_source(skill_names)
         env = CollectVectorEnv(max(batches), copy=False)
         frames, _ = env.reset(seed=0)
-        layouts = env.state
+        frames, layouts = frames.copy(), env.state  # writable, as the sweep's frames are
         source.q(frames, layouts)  # warm
         told.put("ready")
         go.wait()

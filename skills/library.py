@@ -87,8 +87,12 @@ class Skill:
         return f"Skill(task={self.task!r}, tau={self.tau}, gamma={self.gamma})"
 
     def q(self, obs: np.ndarray | torch.Tensor) -> torch.Tensor:
-        """Q-values [B, actions] of frames uint8 [B, H, W, C] (numpy or torch)."""
-        frames = torch.from_numpy(np.ascontiguousarray(obs)) if isinstance(obs, np.ndarray) else obs
+        """Q-values [B, actions] of frames uint8 [B, H, W, C] (numpy or torch; a read-only
+        array, such as a ``copy=False`` env's frames, is copied: torch takes writable ones)."""
+        if isinstance(obs, np.ndarray):
+            frames = torch.from_numpy(np.require(obs, requirements=("C", "W")))
+        else:
+            frames = obs
         shape = tuple(self.network.architecture.frame)
         if frames.dtype != torch.uint8 or frames.ndim != 4 or tuple(frames.shape[1:]) != shape:
             raise ValueError(

@@ -4,6 +4,8 @@ import hashlib
 import json
 import os
 import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -50,6 +52,22 @@ def test_q_takes_numpy_or_torch_frames_and_refuses_others():
         skill.q(FRAMES.astype(np.float32))
     with pytest.raises(ValueError, match=r"got torch.uint8 \[84, 84, 3\]"):
         skill.q(FRAMES[0])
+
+
+def test_q_takes_the_read_only_frames_of_a_copy_free_env_without_a_warning():
+    # In a fresh process: torch warns of a read-only array once per process only.
+    script = (
+        "import torch, skills\n"
+        "from lab.env.vector import CollectVectorEnv\n"
+        "frames, _ = CollectVectorEnv(6, copy=False).reset(seed=0)\n"
+        "assert not frames.flags.writeable\n"
+        "skill = skills.load('purple_circle')\n"
+        "assert torch.equal(skill.q(frames), skill.q(frames.copy()))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-W", "error", "-c", script], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
 
 
 def test_a_missing_skill_names_the_shipped_ones(tmp_path):
