@@ -267,22 +267,25 @@ class HOO(Bandit):
         # duplicates leave its B, and every B above it, as they are.
         node = np.array([p + p[-1:] * (longest - len(p)) for p in paths], dtype=np.int64)
         at = node + (np.arange(n_rows) * room)[:, None]
-        played = at[np.arange(longest) < lengths[:, None]]
+        real = np.arange(longest) < lengths[:, None]
         count, total = rows._count.reshape(-1), rows._total.reshape(-1)
         u_all, b_all = rows._u.reshape(-1), rows._b.reshape(-1)
-        count[played] += 1
-        total[played] += np.repeat(rewards, lengths)
-        n = count[at]
-        u = total[at] / n + np.sqrt(two_log_h[:, None] / n) + rows._smooth.reshape(-1)[at]
-        s = b_all[at[:, 1:] - 1 + 2 * (node[:, 1:] % 2)]  # the siblings' B
+        n = count[at] + 1
+        summed = total[at] + rewards[:, None]
+        count[at[real]] = n[real]
+        total[at[real]] = summed[real]
+        u = summed / n + np.sqrt(two_log_h[:, None] / n) + rows._smooth.reshape(-1)[at]
+        left = node[:, 1:] % 2 == 1  # left children have odd ids, their siblings follow them
+        s = b_all[at[:, 1:] + np.where(left, 1, -1)]  # the siblings' B
         b = u.copy()  # the leaf's B is its U: its children are unplayed, or it has none
         for k in range(longest - 2, -1, -1):
             np.minimum(u[:, k], np.maximum(b[:, k + 1], s[:, k]), out=b[:, k])
         u_all[at] = u
         b_all[at] = b
-        kids = node[:, 1:] - 1 + node[:, 1:] % 2
-        first = at[:, 1:] - node[:, 1:] + kids
-        steps = decisions(b_all[first], b_all[first + 1], kids).tolist()
+        b_left = np.where(left, b[:, 1:], s)
+        b_right = np.where(left, s, b[:, 1:])
+        kids = np.where(left, node[:, 1:], node[:, 1:] - 1)
+        steps = decisions(b_left, b_right, kids).tolist()
         for member, path, row in zip(rows.members, paths, steps, strict=True):
             walk = member._next
             for parent, step in zip(path[:-1], row, strict=False):
