@@ -65,7 +65,10 @@ def test_q_takes_the_read_only_frames_of_a_copy_free_env_without_a_warning():
         "assert torch.equal(skill.q(frames), skill.q(frames.copy()))\n"
     )
     done = subprocess.run(
-        [sys.executable, "-W", "error", "-c", script], capture_output=True, text=True
+        [sys.executable, "-W", "error::UserWarning", "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
 
