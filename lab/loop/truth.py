@@ -282,8 +282,8 @@ class Truth:
 
     def _tabulated(self) -> tuple[np.ndarray, np.ndarray]:
         """Every weight of the grid: its outcomes' means [G, 7] (float64) and each layout's
-        [G, layouts, 7] (float32: standard errors and ties need no more). Computed once, kept
-        in the cache."""
+        [G, layouts, 7] (float32, which holds a greedy game's counts and steps exactly; their
+        returns are summed in float64, `_returns`). Computed once, kept in the cache."""
         if self._grid is None:
             grid = [self.weights.tolist()] if self._custom_grid else []
             play = json.dumps([asdict(self.play), self.max_steps, *grid]).encode()
@@ -317,10 +317,22 @@ class Truth:
         means, _ = self._tabulated()
         return means @ self._costs(values, step_cost)
 
+    def _returns(self, values: np.ndarray, step_cost: float) -> np.ndarray:
+        """Every layout's return at every weight of the grid [weights, layouts], in float64,
+        one outcome at a time: the same on every machine, and equal wherever two weights'
+        outcomes are (a BLAS product in float32 rounds rows differently from one CPU to
+        another, and moved the weights tied within a standard error)."""
+        _, grid = self._tabulated()
+        costs = self._costs(values, step_cost)
+        returns, term = np.zeros(grid.shape[:2]), np.empty(grid.shape[:2])
+        for k, cost in enumerate(costs.tolist()):
+            np.multiply(grid[:, :, k], cost, out=term, dtype=np.float64)
+            returns += term
+        return returns
+
     def standard_errors(self, values: np.ndarray, step_cost: float) -> np.ndarray:
         """mu's standard error over the layouts at every weight of the grid."""
-        _, grid = self._tabulated()
-        returns = grid @ self._costs(values, step_cost).astype(np.float32)
+        returns = self._returns(values, step_cost)
         return returns.std(axis=1, ddof=1) / np.sqrt(returns.shape[1])
 
     def best_mean_reward(self, values: np.ndarray, step_cost: float) -> float:
@@ -330,8 +342,7 @@ class Truth:
     def best(self, values: np.ndarray, step_cost: float) -> BestWeights:
         """The weights tied for best (see `BestWeights`)."""
         mu = self.curve(values, step_cost)
-        _, grid = self._tabulated()
-        returns = grid @ self._costs(values, step_cost).astype(np.float32)
+        returns = self._returns(values, step_cost)
         top = int(mu.argmax())
         behind = returns[top] - returns  # [weights, layouts]: the best's lead, layout by layout
         se = behind.std(axis=1, ddof=1) / np.sqrt(returns.shape[1])
