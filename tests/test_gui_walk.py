@@ -210,6 +210,7 @@ class Walk:
         self.log: list[str] = []
         self.tab = "Watch"
         self.checks = 0
+        self._layouts_held: set[str] = set()
         self._live_t: tuple[Any, int] | None = None
         """(the run, its t) as the previous check saw them, while its run answered for x"""
         parts = urlsplit(live.url)
@@ -391,12 +392,17 @@ class Walk:
 
     def _check_page(self) -> None:
         """The page agrees with the session, within `DOM_TIMEOUT_S` (the session read again at
-        each try)."""
+        each try). While the agent plays, a new layout may come every few steps, faster than
+        a loaded machine shows each: the page's layout may then be any the server held during
+        the check."""
         labels = [*LEFT_TEXTS, *TAB_TEXTS[self.tab]]
         labels += [label for label, tab in SLIDERS.items() if tab in ("", self.tab)]
         end = time.monotonic() + DOM_TIMEOUT_S
+        self._layouts_held.clear()
         while True:
+            self._layouts_held.add(self.live.page.layout_input.value)
             shown = self.page.evaluate(SNAPSHOT, labels)
+            self._layouts_held.add(self.live.page.layout_input.value)
             wrong = self._disagreements(shown, labels)
             if not wrong or time.monotonic() > end:
                 break
@@ -411,8 +417,11 @@ class Walk:
         missing = [label for label in labels if controls.get(label) is None]
         wrong += [f"no control {label!r} found" for label in missing]
         for label, handle in handles.items():
-            if label in controls and controls[label] != handle.value:
-                wrong.append(f"{label} shows {controls[label]!r}, the server has {handle.value!r}")
+            if label not in controls or controls[label] == handle.value:
+                continue
+            if label == "layout" and session.playing and controls[label] in self._layouts_held:
+                continue
+            wrong.append(f"{label} shows {controls[label]!r}, the server has {handle.value!r}")
         wrong += self._typed_disagreements(session, controls, flat(text))
         wrong += self._context_disagreements(session, text)
         w = session.weights[0]
