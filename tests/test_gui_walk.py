@@ -210,7 +210,6 @@ class Walk:
         self.log: list[str] = []
         self.tab = "Watch"
         self.checks = 0
-        self._layouts_held: set[str] = set()
         self._live_t: tuple[Any, int] | None = None
         """(the run, its t) as the previous check saw them, while its run answered for x"""
         parts = urlsplit(live.url)
@@ -398,18 +397,18 @@ class Walk:
         labels = [*LEFT_TEXTS, *TAB_TEXTS[self.tab]]
         labels += [label for label, tab in SLIDERS.items() if tab in ("", self.tab)]
         end = time.monotonic() + DOM_TIMEOUT_S
-        self._layouts_held.clear()
+        held: set[str] = set()  # the layouts the server held during the check
         while True:
-            self._layouts_held.add(self.live.page.layout_input.value)
+            held.add(self.live.page.layout_input.value)
             shown = self.page.evaluate(SNAPSHOT, labels)
-            self._layouts_held.add(self.live.page.layout_input.value)
-            wrong = self._disagreements(shown, labels)
+            held.add(self.live.page.layout_input.value)
+            wrong = self._disagreements(shown, labels, held)
             if not wrong or time.monotonic() > end:
                 break
             time.sleep(0.1)
         assert not wrong, "the page disagrees with the session:\n" + "\n".join(wrong)
 
-    def _disagreements(self, shown: dict[str, Any], labels: list[str]) -> list[str]:
+    def _disagreements(self, shown: dict[str, Any], labels: list[str], held: set[str]) -> list[str]:
         session, handles = self.live.session, self._text_handles()
         text, controls = shown["text"], shown["controls"]
         wrong = [] if shown["connected"] else ["the page shows viser's disconnected state"]
@@ -419,7 +418,7 @@ class Walk:
         for label, handle in handles.items():
             if label not in controls or controls[label] == handle.value:
                 continue
-            if label == "layout" and session.playing and controls[label] in self._layouts_held:
+            if label == "layout" and session.playing and controls[label] in held:
                 continue
             wrong.append(f"{label} shows {controls[label]!r}, the server has {handle.value!r}")
         wrong += self._typed_disagreements(session, controls, flat(text))
