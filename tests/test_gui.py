@@ -15,6 +15,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -131,6 +132,17 @@ def choose(page: Page, label: str, option: str) -> None:
 def enter(page: Page, label: str, text: str, button: str) -> None:
     control(page, label).fill(text)
     click(page, button)
+
+
+def sent(page: Page, label: str, text: str, handle: Any) -> None:
+    """Type `text` in the field `label` and wait until the server's `handle` holds it: viser
+    sends one GUI message per 50 ms and keeps only the newest, so a click right after two
+    quick fills can replace the second one's update."""
+    control(page, label).fill(text)
+    end = time.monotonic() + TIMEOUT_MS / 1000
+    while handle.value != text and time.monotonic() < end:
+        time.sleep(0.02)
+    assert handle.value == text, f"the server never got {label} = {text!r}"
 
 
 def shows(page: Page, text: str) -> None:
@@ -346,15 +358,16 @@ def test_typed_numbers_are_used_as_typed_or_refused_and_stay_in_their_field(live
     shows(page, "Refused: the hidden seed takes a whole number in [0, 4294967295], got '-1'")
     assert session.pref_seed == 0
     page.get_by_role("tab", name="Bandit mode").click()
-    control(page, "iterations").fill("0")
+    bandit = live.page.bandit
+    sent(page, "iterations", "0", bandit.iterations_input)
     click(page, "Start")
     shows(page, "Refused: iterations takes a whole number in [1, 100000000], got '0'; no run")
-    control(page, "iterations").fill("5")
-    control(page, "seed").fill("-1")
+    sent(page, "iterations", "5", bandit.iterations_input)
+    sent(page, "seed", "-1", bandit.run_seed_input)
     click(page, "Start")
     shows(page, "Refused: the run's seed takes a whole number in [0, 4294967295], got '-1'")
     assert session.run is None
-    control(page, "seed").fill("1e1")
+    sent(page, "seed", "1e1", bandit.run_seed_input)
     click(page, "Start")
     shows(page, "seed 10: t = 5 / 5")
     assert session.run.spec.seed == 10 and session.run.iterations == 5
