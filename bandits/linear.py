@@ -4,9 +4,13 @@ Both keep, per arm ``w``, the ridge statistics of the contexts it was played in:
 
     A_w = l2_lambda * I + sum x x^T,   b_w = sum reward * x,   theta_w = A_w^-1 b_w,
 
-and maintain ``A_w^-1`` directly by the Sherman-Morrison formula, O(d^2) per update:
+and maintain ``A_w^-1`` directly by the Sherman-Morrison formula, O(d^2) per update, and
+``theta_w`` by the same rank-one step (recursive least squares), O(d):
 
-    A^-1 <- A^-1 - (A^-1 x)(A^-1 x)^T / (1 + x^T A^-1 x).
+    u = A^-1 x,   s = 1 + x^T u,   A^-1 <- A^-1 - u u^T / s,   theta <- theta + u (r - theta.x) / s.
+
+``u`` for every arm is what the scores need anyway (``x^T A_w^-1 x = x . u_w``): the select
+keeps the chosen arm's (``pending_u``), and the update starts from it.
 
 * ``linucb``: LinUCB with disjoint linear models (Li, Chu, Langford & Schapire 2010, Alg. 1;
   Eq. 13 and 14 of the paper): play the arm maximising
@@ -59,23 +63,30 @@ class LinearBandit(ArmsBandit):
         self.A_inv = np.tile(np.eye(d) / self.l2_lambda, (self.n_arms, 1, 1))
         self.b = np.zeros((self.n_arms, d))
         self.theta = np.zeros((self.n_arms, d))
+        self.pending_u = np.zeros(d)
         self.params.update(context_dim=d, l2_lambda=self.l2_lambda, ties=self.ties)
 
-    batch_arrays = ("counts", "A_inv", "b", "theta", "arms")
+    batch_arrays = ("counts", "A_inv", "b", "theta", "pending_u", "arms")
 
     @classmethod
-    def estimates_rows(cls, rows: Rows, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def estimates_rows(cls, rows: Rows, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per row and arm, for the row's context ``x[i]``: the estimated payoff
-        ``theta_w . x`` and the width ``sqrt(x^T A_w^-1 x)``."""
+        ``theta_w . x``, the width ``sqrt(x^T A_w^-1 x)`` and ``u_w = A_w^-1 x``."""
         n, arms, d, _ = rows.A_inv.shape
         column = x[:, :, None]
         a_inv_x = (rows.A_inv.reshape(n, arms * d, d) @ column).reshape(n, arms, d)
         quad = (a_inv_x @ column)[:, :, 0]
-        return (rows.theta @ column)[:, :, 0], np.sqrt(np.maximum(quad, 0.0))
+        return (rows.theta @ column)[:, :, 0], np.sqrt(np.maximum(quad, 0.0)), a_inv_x
+
+    @staticmethod
+    def _keep_pending(rows: Rows, a_inv_x: np.ndarray, choices: np.ndarray) -> np.ndarray:
+        """Keep each row's ``u = A^-1 x`` of its chosen arm for the update; the choices."""
+        rows.pending_u[...] = a_inv_x[np.arange(len(choices)), choices]
+        return choices
 
     def estimates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per arm: the estimated payoff ``theta_w . x`` and the width ``sqrt(x^T A_w^-1 x)``."""
-        mean, width = self.estimates_rows(Rows.alone(self), x[None])
+        mean, width, _ = self.estimates_rows(Rows.alone(self), x[None])
         return mean[0], width[0]
 
     @classmethod
@@ -83,16 +94,19 @@ class LinearBandit(ArmsBandit):
         cls, rows: Rows, choices: np.ndarray, rewards: np.ndarray, x: np.ndarray | None
     ) -> None:
         assert x is not None
+        played = (np.arange(len(choices)), choices)
+        u = rows.pending_u
+        u_over_s = u / (1.0 + np.einsum("ij,ij->i", x, u))[:, None]
         step = np.empty(rows.A_inv.shape[2:])
-        for i, (arm, x_i, reward) in enumerate(zip(choices, x, rewards, strict=True)):
-            a_inv = rows.A_inv[i, arm]  # in place: one arm's d x d matrix per row
-            u = a_inv @ x_i  # the rank-one step through BLAS (np.dot: 4x faster than matmul)
-            np.dot(u[:, None], (u / (1.0 + x_i @ u))[None, :], out=step)
-            a_inv -= step
-            b = rows.b[i, arm]
-            b += reward * x_i
-            rows.theta[i, arm] = a_inv @ b
-        rows.counts[np.arange(len(choices)), choices] += 1
+        for i, arm in enumerate(choices.tolist()):
+            # one arm's d x d matrix per row, in place; the outer product through BLAS (np.dot:
+            # 4x faster than matmul, 10x faster than a stacked outer product of all rows)
+            np.dot(u[i, :, None], u_over_s[i, None, :], out=step)
+            rows.A_inv[i, arm] -= step
+        rows.b[played] += rewards[:, None] * x
+        theta = rows.theta[played]
+        rows.theta[played] = theta + u_over_s * (rewards - np.einsum("ij,ij->i", x, theta))[:, None]
+        rows.counts[played] += 1
 
     def _state(self) -> dict[str, Any]:
         return {
@@ -107,6 +121,11 @@ class LinearBandit(ArmsBandit):
         self.A_inv = unpacked(state["A_inv"])
         self.b = unpacked(state["b"])
         self.theta = unpacked(state["theta"])
+        self.pending_u = np.zeros(self.context_dim)
+        if self._pending is not None:  # saved between select and update: u as select made it
+            rows = Rows.alone(self)
+            _, _, a_inv_x = self.estimates_rows(rows, self._pending_context[None])
+            self._keep_pending(rows, a_inv_x, np.array([self._pending]))
 
     def best_weight(self, context: Any = None) -> np.ndarray:
         """The greedy arm for ``context``: the highest ``theta_w . x`` (ties: lower index)."""
@@ -147,19 +166,12 @@ class LinUCB(LinearBandit):
         return {"alpha": self.alpha}
 
     @classmethod
-    def scores_rows(cls, rows: Rows, x: np.ndarray) -> np.ndarray:
-        """Eq. 14 per row and arm for the rows' (validated) contexts ``x``."""
-        mean, width = cls.estimates_rows(rows, x)
-        return mean + rows.alpha[:, None] * width
-
-    def scores(self, x: np.ndarray) -> np.ndarray:
-        """Eq. 14 per arm for a (validated) context ``x``."""
-        return self.scores_rows(Rows.alone(self), x[None])[0]
-
-    @classmethod
     def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
+        """Per row: the arm of the highest Eq. 14 score for the row's context."""
         assert x is not None
-        return argmax_rows(cls.scores_rows(rows, x), rows.rngs, rows.ties)
+        mean, width, a_inv_x = cls.estimates_rows(rows, x)
+        scores = mean + rows.alpha[:, None] * width
+        return cls._keep_pending(rows, a_inv_x, argmax_rows(scores, rows.rngs, rows.ties))
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``bonus``
@@ -215,7 +227,7 @@ class LinTS(LinearBandit):
         self.params.update(R=self.R, delta=self.delta, epsilon=self.epsilon)
         self.last_scores = np.full(self.n_arms, np.nan)
 
-    batch_arrays = ("counts", "A_inv", "b", "theta", "last_scores", "arms")
+    batch_arrays = ("counts", "A_inv", "b", "theta", "pending_u", "last_scores", "arms")
 
     def _row_params(self) -> dict[str, float]:
         return {"v": self.v}
@@ -223,14 +235,16 @@ class LinTS(LinearBandit):
     @classmethod
     def _choose_rows(cls, rows: Rows, x: np.ndarray | None) -> np.ndarray:
         assert x is not None
-        mean, width = cls.estimates_rows(rows, x)
+        mean, width, a_inv_x = cls.estimates_rows(rows, x)
         z = np.stack([rng.standard_normal(mean.shape[1]) for rng in rows.rngs])
         rows.last_scores[...] = mean + rows.v[:, None] * width * z
-        return argmax_rows(rows.last_scores, rows.rngs, rows.ties)
+        choices = argmax_rows(rows.last_scores, rows.rngs, rows.ties)
+        return cls._keep_pending(rows, a_inv_x, choices)
 
     def _load(self, state: dict[str, Any]) -> None:
-        super()._load(state)
+        # before super(): the pending u it recomputes caches a view of each of the arrays
         self.last_scores = np.full(self.n_arms, np.nan)
+        super()._load(state)
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``std`` (the

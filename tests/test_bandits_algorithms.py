@@ -268,15 +268,21 @@ def test_linucb_a_and_b_after_two_updates_by_hand():
 
 
 def test_linucb_sherman_morrison_matches_direct_inverse_after_many_updates():
+    """A^-1 and theta, both kept by rank-one steps, against A and b solved directly."""
     rng = np.random.default_rng(0)
     b = bandits.make("linucb", seed=0, context_dim=100, arms=[[0.5, 0.5]])
     xs = rng.uniform(0, 5, (500, 100))
-    for x in xs:
+    rewards = rng.standard_normal(500)
+    for x, r in zip(xs, rewards, strict=True):
         w = b.select(x)
-        b.update(w, float(rng.standard_normal()), x)
+        b.update(w, float(r), x)
     a = np.eye(100) + xs.T @ xs
-    a_inv = unpacked(b.state_dict()["state"]["A_inv"])[0]
+    state = b.state_dict()["state"]
+    a_inv = unpacked(state["A_inv"])[0]
     assert a_inv @ a == pytest.approx(np.eye(100), abs=1e-8)
+    assert unpacked(state["theta"])[0] == pytest.approx(
+        np.linalg.solve(a, xs.T @ rewards), abs=1e-9
+    )
 
 
 def test_linucb_alpha_zero_is_greedy_on_theta_x():
