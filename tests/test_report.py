@@ -18,8 +18,9 @@ import rerun as rr
 from matplotlib.image import imread
 from rerun.chunk import RrdReader
 
-from lab.commands.report import ReportSettings, main
+from lab.commands.report import ReportSettings, find_recordings, main
 from lab.record.reader import read_run
+from lab.record.sinks import compact
 from lab.record.writer import RunRecording
 
 SKILLS = ["purple_circle", "beige_square"]
@@ -342,6 +343,42 @@ def test_a_file_cut_mid_message_is_read_up_to_the_cut(tmp_path):
     run = read_run(cut)
     assert 0 < run.done < len(rewards)
     np.testing.assert_array_equal(run.reward, rewards[: run.done])
+
+
+def test_recordings_compacted_together_each_keep_what_they_held_in_fewer_chunks(tmp_path):
+    """One `rrd optimize` for many finished files: each is rewritten in place, in fewer chunks,
+    with the same run in it, and no scratch folder is left beside them."""
+    paths = [tmp_path / f"ucb-a1-seed{seed}.rrd" for seed in SEEDS]
+    for seed, path in zip(SEEDS, paths, strict=True):
+        recording = RunRecording(path, config("ucb-a1", seed))
+        for t, reward in enumerate(np.linspace(-1.0, 1.0, 20) + seed):
+            recording.at(t)
+            recording.iteration(np.array([0.5, 0.5]), reward, reward, 0.0, np.array([0.5] * 2))
+            recording.flush()  # chunks per flush, as a long run's file holds
+        recording.close(compacted=False)
+    stored = lambda path: len(list(RrdReader(path).stream()))  # noqa: E731 (chunks as written)
+    written = [(stored(p), read_run(p)) for p in paths]
+    compact(*paths)
+    assert sorted(tmp_path.iterdir()) == sorted(paths)
+    for path, (chunks, run) in zip(paths, written, strict=True):
+        again = read_run(path)
+        assert stored(path) < chunks
+        assert again.config == run.config and again.done == run.done == 20
+        np.testing.assert_array_equal(again.reward, run.reward)
+
+
+def test_a_compaction_cut_short_by_a_kill_adds_no_recording_to_a_report(tmp_path):
+    """A kill during `compact` leaves its scratch folder of links: a report of the directory
+    reads each run once."""
+    path = tmp_path / "ucb-a1-seed0.rrd"
+    recording = RunRecording(path, config("ucb-a1", 0))
+    recording.at(0)
+    recording.iteration(np.array([0.5, 0.5]), 0.1, 0.1, 0.0, np.array([0.5, 0.5]))
+    recording.close()
+    left = tmp_path / ".compact-x1y2" / "given"
+    left.mkdir(parents=True)
+    os.link(path, left / path.name)
+    assert find_recordings((str(tmp_path),)) == [path]
 
 
 def test_runs_that_are_not_replicates_are_not_averaged_and_differences_are_named(tmp_path):

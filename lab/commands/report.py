@@ -38,12 +38,14 @@ class ReportSettings:
 
 
 def find_recordings(paths: tuple[str, ...]) -> list[Path]:
-    """The files named, and every *.rrd below the directories named, in order."""
+    """The files named, and every *.rrd below the directories named, in order (none in a hidden
+    folder: a compaction a kill cut short leaves its scratch folder, `.compact-*`)."""
     files: list[Path] = []
     for name in paths:
         path = Path(name)
         if path.is_dir():
-            files += sorted(p for p in path.rglob("*.rrd") if p.is_file())
+            found = (p for p in path.rglob("*.rrd") if p.is_file())
+            files += sorted(p for p in found if not _hidden(p.relative_to(path).parent))
         elif path.is_file():
             files.append(path)
         else:
@@ -51,6 +53,10 @@ def find_recordings(paths: tuple[str, ...]) -> list[Path]:
     if not files:
         raise ValueError(f"no .rrd files in {', '.join(paths)}")
     return files
+
+
+def _hidden(folder: Path) -> bool:
+    return any(part.startswith(".") for part in folder.parts)
 
 
 def main(settings: ReportSettings) -> None:

@@ -46,6 +46,7 @@ from lab.loop.results import (
 from lab.loop.sources import SkillSource
 from lab.loop.specs import RunSpec
 from lab.loop.truth import GRID, Truth
+from lab.record.sinks import compact
 from lab.record.writer import RunRecording
 
 
@@ -372,6 +373,7 @@ class Runs:
             if recording and bandit.name == "hoo":  # the tree as the run left it
                 recording.hoo_tree(bandit.info(), final=True)
         self.flush()
-        for recording in self.recordings:
-            if recording:
-                recording.close()
+        closed = [recording for recording in self.recordings if recording]
+        for recording in closed:
+            recording.close(compacted=False)
+        compact(*(recording.path for recording in closed))

@@ -5,14 +5,17 @@ in one viewer. What is logged reaches the file within FLUSH_SECONDS (the batcher
 killed process loses at most that. A flush waits at most VIEWER_WAIT_SECONDS for a viewer that
 went away (`flush`), and the file is whole all the same. A finished file is compacted
 (`compact`: Rerun's `rrd optimize` merges the many small chunks of a long run into few large
-ones, a quarter smaller or more, and writes a footer).
+ones, a quarter smaller or more, and writes a footer; the runs a sweep closes together go through
+one `rrd optimize`, a third of the time of one each).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import uuid
 from pathlib import Path
 
@@ -54,16 +57,34 @@ def flush(stream: rr.RecordingStream, viewer: str | None) -> str | None:
     return None
 
 
-def compact(path: Path) -> None:
-    """Rewrite the finished recording `path` in few large chunks (Rerun's `rrd optimize`),
-    through a file beside it, so that a kill meanwhile leaves it whole; if Rerun cannot, the
-    file stays as it was, and a warning says why."""
-    beside = path.with_name(path.name + ".compact")
-    argv = [str(rerun_binary()), "rrd", "optimize", str(path), "-o", str(beside)]
-    done = subprocess.run(argv, capture_output=True, text=True)
-    if done.returncode == 0 and beside.is_file():
-        os.replace(beside, path)
-        return
-    beside.unlink(missing_ok=True)
-    said = done.stderr.strip().splitlines()[-1:] or [f"exit code {done.returncode}"]
-    print(f"warning: {path} was not compacted: {said[0]}", file=sys.stderr)
+def compact(*paths: Path) -> None:
+    """Rewrite the finished recordings `paths` in few large chunks (Rerun's `rrd optimize`, one
+    process for all of a folder's: its directory mode, over links to them in a scratch folder
+    beside them). Each output replaces its file only once whole, so a kill meanwhile leaves
+    every file whole; a file Rerun cannot compact stays as it was, and a warning says why."""
+    folders: dict[Path, list[Path]] = {}
+    for path in paths:
+        folders.setdefault(path.parent, []).append(path)
+    for folder, files in folders.items():
+        with tempfile.TemporaryDirectory(dir=folder, prefix=".compact-") as scratch:
+            given, done = Path(scratch, "given"), Path(scratch, "done")
+            given.mkdir()
+            for path in files:
+                _link(path, given / path.name)
+            argv = [str(rerun_binary()), "rrd", "optimize", str(given), "-o", str(done)]
+            ran = subprocess.run(argv, capture_output=True, text=True)
+            said = ran.stderr.strip().splitlines()[-1:] or [f"exit code {ran.returncode}"]
+            for path in files:
+                out = done / path.name
+                if ran.returncode == 0 and out.is_file():
+                    os.replace(out, path)
+                else:
+                    print(f"warning: {path} was not compacted: {said[0]}", file=sys.stderr)
+
+
+def _link(path: Path, to: Path) -> None:
+    """`to` names the file `path` too (a hard link; a copy where the file system has none)."""
+    try:
+        os.link(path, to)
+    except OSError:
+        shutil.copyfile(path, to)

@@ -392,10 +392,11 @@ class RunRecording:
         self._series.clear()
         self._flush_stream()
 
-    def close(self) -> None:
+    def close(self, compacted: bool = True) -> None:
         """The best-weight lines to the last iteration, everything written, then the file
-        compacted."""
+        compacted (``compacted=False``: left to the caller, who compacts many at once)."""
         self._best_weight_lines()
         self.flush()
         self.stream.disconnect()
-        compact(self.path)
+        if compacted:
+            compact(self.path)
