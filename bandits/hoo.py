@@ -60,6 +60,8 @@ from bandits._rows import Rows
 
 ROOM = 64
 """Nodes a new tree has room for before its arrays grow (they double)."""
+SIBLINGS = np.array([0, 1])
+"""A left child's id plus these: the two children."""
 
 
 def decisions(b_left: np.ndarray, b_right: np.ndarray, left: np.ndarray) -> np.ndarray:
@@ -77,9 +79,17 @@ class HOO(Bandit):
     cells of width 2^-40 are never split), ``n_skills`` (default 2), ``ties``."""
 
     name = "hoo"
-    batch_arrays = ("_count", "_total", "_u", "_b", "_smooth", "_lo", "_hi")
+    batch_arrays = (
+        "_count", "_total", "_u", "_b", "_smooth", "_lo", "_hi", "_depth", "_parent", "_left",
+        "_next",
+    )  # fmt: skip
     batch_grows = True
-    batch_fill: ClassVar[dict[str, float]] = {"_u": math.inf, "_b": math.inf}  # unplayed
+    batch_fill: ClassVar[dict[str, float]] = {  # spare room: unplayed nodes without children
+        "_u": math.inf,
+        "_b": math.inf,
+        "_parent": -1,
+        "_left": -1,
+    }
 
     def __init__(
         self,
@@ -107,24 +117,33 @@ class HOO(Bandit):
             "n_skills": self.n_skills,
             "ties": self.ties,
         }
-        # One entry per node; a node's children are ids left[i] and left[i] + 1 (-1: none),
-        # left ids odd. Children always get larger ids than their parent. next[i] is the walk's
-        # step from node i: a child, -left[i] for a tie between the two, 0 for no children.
-        # Cells (lo, hi) and statistics are arrays with spare room; the rest lists.
-        self._depth = [0]
-        self._parent = [-1]
-        self._left = [-1]
-        self._next = [0]
+        # One entry per node, in arrays with spare room (none holds a Python object: a garbage
+        # collection never walks the tree); the first `_size` are the tree. A node's children
+        # are ids left[i] and left[i] + 1 (-1: none), left ids odd. Children always get larger
+        # ids than their parent. next[i] is the walk's step from node i: a child, -left[i] for
+        # a tie between the two, 0 for no children.
         self._path: list[int] | None = None
-        self._allot(1, [0], [0.0], [[0.0] * self.dim], [[1.0] * self.dim])
+        self._allot(1, [0], [0.0], [[0.0] * self.dim], [[1.0] * self.dim], [0], [-1], [-1])
         self._log_h = 0.0
         self._expand_rows(Rows.alone(self), [0], [0])
 
     # -- the tree ------------------------------------------------------------------------
 
-    def _allot(self, size: int, count: list[int], total: list[float], lo: Any, hi: Any) -> None:
-        """Fresh arrays for a tree of ``size`` nodes with these counts, reward totals and cells."""
+    def _allot(
+        self,
+        size: int,
+        count: list[int],
+        total: list[float],
+        lo: Any,
+        hi: Any,
+        depth: list[int],
+        parent: list[int],
+        left: list[int],
+    ) -> None:
+        """Fresh arrays for a tree of ``size`` nodes with these counts, reward totals, cells,
+        depths, parents and left children (walk steps: 0, until refreshed)."""
         room = max(ROOM, 1 << (size + 2).bit_length())
+        self._size = size
         self._lo = np.zeros((room, self.dim))
         self._hi = np.zeros((room, self.dim))
         self._lo[:size] = lo
@@ -133,47 +152,54 @@ class HOO(Bandit):
         self._total = np.zeros(room)
         self._u = np.full(room, math.inf)
         self._b = np.full(room, math.inf)
-        self._smooth = np.zeros(room)
         self._count[:size] = count
         self._total[:size] = total
-        self._smooth[:size] = np.array(self._smoothness)[self._depth]
+        self._depth = np.zeros(room, dtype=np.int64)
+        self._parent = np.full(room, -1, dtype=np.int64)
+        self._left = np.full(room, -1, dtype=np.int64)
+        self._next = np.zeros(room, dtype=np.int64)
+        self._depth[:size] = depth
+        self._parent[:size] = parent
+        self._left[:size] = left
+        self._smooth = np.zeros(room)
+        self._smooth[:size] = np.array(self._smoothness)[self._depth[:size]]
 
     @classmethod
     def _expand_rows(cls, rows: Rows, which: list[int], nodes: list[int]) -> None:
         """Give node ``nodes[j]`` of row ``which[j]`` two unplayed children (halves along
         dimension depth mod d), every row at once; the arrays must have room for them (their
         spare room is unplayed: count 0, U = B = inf)."""
+        r, node = np.array(which, dtype=np.int64), np.array(nodes, dtype=np.int64)
+        depth = rows._depth[r, node]
         lefts, dims, smooth = [], [], []
-        for i, node in zip(which, nodes, strict=True):
+        for i, h in zip(which, depth.tolist(), strict=True):
             b: HOO = rows.members[i]
-            left, depth = len(b._depth), b._depth[node]
-            b._left[node] = left
-            b._next[node] = -left  # two unplayed children: B = +inf ties
-            b._depth += [depth + 1] * 2
-            b._parent += [node, node]
-            b._left += [-1, -1]
-            b._next += [0, 0]
-            lefts.append(left)
-            dims.append(depth % b.dim)
-            smooth.append(b._smoothness[depth + 1])
-        r, node, left, k = (np.array(v, dtype=np.int64) for v in (which, nodes, lefts, dims))
+            lefts.append(b._size)
+            b._size += 2
+            dims.append(h % b.dim)
+            smooth.append(b._smoothness[h + 1])
+        left, k = np.array(lefts, dtype=np.int64), np.array(dims, dtype=np.int64)
+        rows._left[r, node] = left
+        rows._next[r, node] = -left  # two unplayed children: B = +inf ties
         lo, hi = rows._lo, rows._hi
-        for kid in (left, left + 1):
-            lo[r, kid] = lo[r, node]
-            hi[r, kid] = hi[r, node]
-            rows._smooth[r, kid] = smooth
+        kids = r[:, None], left[:, None] + SIBLINGS
+        rows._depth[kids] = (depth + 1)[:, None]
+        rows._parent[kids] = node[:, None]
+        rows._smooth[kids] = np.array(smooth)[:, None]
+        lo[kids] = lo[r, node][:, None]
+        hi[kids] = hi[r, node][:, None]
         hi[r, left, k] = lo[r, left + 1, k] = 0.5 * (lo[r, node, k] + hi[r, node, k])
 
     def _refresh_all(self) -> None:
         """Recompute every node's U, B and walk step, bottom-up (children before parents)."""
-        size = len(self._depth)
+        size = self._size
         count = self._count[:size]
         n = np.maximum(count, 1)
         bonus = self._total[:size] / n + np.sqrt(2.0 * self._log_h / n) + self._smooth[:size]
         u = np.where(count > 0, bonus, math.inf)
         b = u.copy()
-        left = np.array(self._left)
-        depth = np.array(self._depth)
+        left = self._left[:size]
+        depth = self._depth[:size]
         inner = np.flatnonzero(left >= 0)
         for h in range(int(depth.max()) - 1, -1, -1):
             nodes = inner[depth[inner] == h]
@@ -181,23 +207,22 @@ class HOO(Bandit):
             b[nodes] = np.minimum(u[nodes], np.maximum(b[kids], b[kids + 1]))
         self._u[:size] = u
         self._b[:size] = b
-        steps = np.zeros(size, dtype=np.int64)
+        self._next[:size] = 0
         kids = left[inner]
-        steps[inner] = decisions(b[kids], b[kids + 1], kids)
-        self._next = steps.tolist()
+        self._next[inner] = decisions(b[kids], b[kids + 1], kids)
 
     def _path_to(self, node: int) -> list[int]:
         """The nodes from the root down to ``node``."""
-        path = []
+        parent, path = memoryview(self._parent), []
         while node >= 0:
             path.append(node)
-            node = self._parent[node]
+            node = parent[node]
         return path[::-1]
 
     # -- the protocol --------------------------------------------------------------------
 
     def _choose(self, x: np.ndarray | None) -> int:
-        steps, node, path = self._next, 0, [0]
+        steps, node, path = memoryview(self._next), 0, [0]  # a Python int per read, fast
         while True:
             step = steps[node]
             if step > 0:
@@ -228,7 +253,7 @@ class HOO(Bandit):
     ) -> None:
         members: list[HOO] = rows.members
         room = rows._count.shape[1]
-        need = max(len(b._depth) for b in members) + 2
+        need = max(b._size for b in members) + 2
         if need > room:
             rows.regrow(max(need, 2 * room))
             room = rows._count.shape[1]
@@ -285,34 +310,31 @@ class HOO(Bandit):
         b_left = np.where(left, b[:, 1:], s)
         b_right = np.where(left, s, b[:, 1:])
         kids = np.where(left, node[:, 1:], node[:, 1:] - 1)
-        steps = decisions(b_left, b_right, kids).tolist()
-        for member, path, row in zip(rows.members, paths, steps, strict=True):
-            walk = member._next
-            for parent, step in zip(path[:-1], row, strict=False):
-                walk[parent] = step
+        parents = real[:, 1:]  # the path's nodes above its leaf
+        steps = decisions(b_left, b_right, kids)
+        rows._next.reshape(-1)[at[:, :-1][parents]] = steps[parents]
 
     # -- persistence ---------------------------------------------------------------------
 
     def _state(self) -> dict[str, Any]:
-        size = len(self._depth)
+        size = self._size
         return {
             "lo": self._lo[:size].tolist(),
             "hi": self._hi[:size].tolist(),
-            "depth": list(self._depth),
-            "parent": list(self._parent),
-            "left": list(self._left),
+            "depth": self._depth[:size].tolist(),
+            "parent": self._parent[:size].tolist(),
+            "left": self._left[:size].tolist(),
             "count": self._count[:size].tolist(),
             "total": self._total[:size].tolist(),
         }
 
     def _load(self, state: dict[str, Any]) -> None:
-        self._depth = list(state["depth"])
-        self._parent = list(state["parent"])
-        self._left = list(state["left"])
         self._path = None
-        size = len(self._depth)
+        size = len(state["depth"])
         lo, hi = np.array(state["lo"], dtype=float), np.array(state["hi"], dtype=float)
-        self._allot(size, list(state["count"]), [float(v) for v in state["total"]], lo, hi)
+        total = [float(v) for v in state["total"]]
+        tree = (state["depth"], state["parent"], state["left"])
+        self._allot(size, list(state["count"]), total, lo, hi, *tree)
         self._log_h = math.log(effective_horizon(self.t, self.horizon)) if self.t else 0.0
         self._refresh_all()
 
@@ -327,13 +349,13 @@ class HOO(Bandit):
         ``U`` and ``B`` (N,; +inf if unplayed).
         """
         self._check_context(context)
-        size = len(self._depth)
+        size = self._size
         count = self._count[:size].copy()
         return {
             "lo": self._lo[:size].copy(),
             "hi": self._hi[:size].copy(),
-            "depth": np.array(self._depth, dtype=np.int64),
-            "parent": np.array(self._parent, dtype=np.int64),
+            "depth": self._depth[:size].copy(),
+            "parent": self._parent[:size].copy(),
             "count": count,
             "mean": means_of(self._total[:size], count),
             "U": self._u[:size].copy(),
@@ -345,10 +367,10 @@ class HOO(Bandit):
         more plays (ties: higher mean, then the left child) while that child has been played;
         the weight of the last node's cell midpoint."""
         self._check_context(context)
-        count, total = self._count.tolist(), self._total.tolist()
-        node = 0
-        while self._left[node] >= 0:
-            left = self._left[node]
+        count, total, lefts = (memoryview(a) for a in (self._count, self._total, self._left))
+        node = 0  # reads along one path only: O(depth), not O(nodes)
+        while lefts[node] >= 0:
+            left = lefts[node]
             kids = [left, left + 1]
             if not any(count[k] for k in kids):
                 break
