@@ -354,6 +354,7 @@ class Bandit(abc.ABC):
         ctx = state["pending_context"]
         self._pending_context = None if ctx is None else np.array(ctx, dtype=float)
         self._load(state["state"])
+        self.__dict__.pop("_alone", None)  # views of arrays `_load` may have replaced since
         pending = self._pending
         self._pending_w = np.zeros(0) if pending is None else self._weight_of(pending).copy()
 

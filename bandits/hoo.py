@@ -333,6 +333,9 @@ class HOO(Bandit):
         size = len(state["depth"])
         lo, hi = np.array(state["lo"], dtype=float), np.array(state["hi"], dtype=float)
         total = [float(v) for v in state["total"]]
+        for key in ("count", "depth", "parent", "left"):  # int arrays would truncate 3.4 to 3
+            if not all(type(v) is int for v in state[key]):
+                raise ValueError(f"state {key!r} must hold whole numbers")
         tree = (state["depth"], state["parent"], state["left"])
         self._allot(size, list(state["count"]), total, lo, hi, *tree)
         self._log_h = math.log(effective_horizon(self.t, self.horizon)) if self.t else 0.0

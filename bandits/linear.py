@@ -5,7 +5,8 @@ Both keep, per arm ``w``, the ridge statistics of the contexts it was played in:
     A_w = l2_lambda * I + sum x x^T,   b_w = sum reward * x,   theta_w = A_w^-1 b_w,
 
 and maintain ``A_w^-1`` directly by the Sherman-Morrison formula, O(d^2) per update, and
-``theta_w`` by the same rank-one step (recursive least squares), O(d):
+``theta_w`` by the same rank-one step (recursive least squares), O(d), which keeps it equal to
+``A_w^-1 b_w`` up to rounding (``b_w`` is kept too, in the saved state):
 
     u = A^-1 x,   s = 1 + x^T u,   A^-1 <- A^-1 - u u^T / s,   theta <- theta + u (r - theta.x) / s.
 
@@ -79,10 +80,9 @@ class LinearBandit(ArmsBandit):
         return (rows.theta @ column)[:, :, 0], np.sqrt(np.maximum(quad, 0.0)), a_inv_x
 
     @staticmethod
-    def _keep_pending(rows: Rows, a_inv_x: np.ndarray, choices: np.ndarray) -> np.ndarray:
-        """Keep each row's ``u = A^-1 x`` of its chosen arm for the update; the choices."""
+    def _keep_pending(rows: Rows, a_inv_x: np.ndarray, choices: np.ndarray) -> None:
+        """Keep each row's ``u = A^-1 x`` of its chosen arm for the update."""
         rows.pending_u[...] = a_inv_x[np.arange(len(choices)), choices]
-        return choices
 
     def estimates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per arm: the estimated payoff ``theta_w . x`` and the width ``sqrt(x^T A_w^-1 x)``."""
@@ -170,8 +170,9 @@ class LinUCB(LinearBandit):
         """Per row: the arm of the highest Eq. 14 score for the row's context."""
         assert x is not None
         mean, width, a_inv_x = cls.estimates_rows(rows, x)
-        scores = mean + rows.alpha[:, None] * width
-        return cls._keep_pending(rows, a_inv_x, argmax_rows(scores, rows.rngs, rows.ties))
+        choices = argmax_rows(mean + rows.alpha[:, None] * width, rows.rngs, rows.ties)
+        cls._keep_pending(rows, a_inv_x, choices)
+        return choices
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``bonus``
@@ -239,12 +240,12 @@ class LinTS(LinearBandit):
         z = np.stack([rng.standard_normal(mean.shape[1]) for rng in rows.rngs])
         rows.last_scores[...] = mean + rows.v[:, None] * width * z
         choices = argmax_rows(rows.last_scores, rows.rngs, rows.ties)
-        return cls._keep_pending(rows, a_inv_x, choices)
+        cls._keep_pending(rows, a_inv_x, choices)
+        return choices
 
     def _load(self, state: dict[str, Any]) -> None:
-        # before super(): the pending u it recomputes caches a view of each of the arrays
-        self.last_scores = np.full(self.n_arms, np.nan)
         super()._load(state)
+        self.last_scores = np.full(self.n_arms, np.nan)
 
     def info(self, context: Any = None) -> dict[str, np.ndarray]:
         """For ``context``: ``arms``, ``counts``, ``means`` (theta_w . x), ``std`` (the

@@ -205,7 +205,7 @@ def main() -> None:
         f"{len(source.batches):,} batches (mean {frames / len(source.batches):.0f})\n"
         f"lab sweep, {args.workers} worker(s):   {every_s:.1f} s (start-up included), "
         f"{one_s / every_s:.2f}x one process\n"
-        f"roofline, {args.workers} process(es):  {limit:.1f} s: the inference of those batches "
+        f"roofline, {args.workers} process(es):  {limit:.2f} s: the inference of those batches "
         f"alone\nshare: lab sweep takes {share:.2f}x its roofline (goal <= 1.5x: "
         f"{'met' if share <= 1.5 else 'MISSED'})\n"
         f"sequential loop, {few} iterations: {sequential_s:.1f} s against {after[few - 1]:.1f} s "

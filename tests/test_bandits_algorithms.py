@@ -509,6 +509,27 @@ def test_a_packed_array_comes_back_bit_for_bit():
         unpacked({"shape": [2], "float64": "not base64!"})
 
 
+def test_lints_loaded_between_select_and_update_shows_the_scores_its_selects_draw():
+    """A state saved with a selection pending: the loaded bandit learns from the pending
+    selection, and its info's last_scores are those its own selects drew, as the original's."""
+    rng = np.random.default_rng(2)
+    xs = rng.uniform(0, 5, (16, 100))
+    b = bandits.make("lints", seed=5, R=0.5)
+    for x in xs[:10]:
+        b.update(b.select(x), float(rng.standard_normal()), x)
+    w = b.select(xs[10])
+    resumed = bandits.from_state_dict(json.loads(json.dumps(b.state_dict())))
+    b.update(w, 0.5, xs[10])
+    resumed.update(w, 0.5, xs[10])
+    for x in xs[11:]:
+        w = b.select(x)
+        assert np.array_equal(resumed.select(x), w)
+        scores = resumed.info(x)["last_scores"]
+        assert np.all(np.isfinite(scores)) and np.array_equal(scores, b.info(x)["last_scores"])
+        b.update(w, 0.5, x)
+        resumed.update(w, 0.5, x)
+
+
 @pytest.mark.parametrize("name", ["linucb", "lints"])
 def test_a_linear_state_of_lists_still_loads_and_goes_on_alike(name):
     """States written before the arrays were packed (nested lists) resume the same."""

@@ -122,6 +122,23 @@ def test_a_member_that_loads_a_state_is_followed_by_its_batch(name):
     assert [row[1] for row in play_batch(batch, range(30, 60))] == [row[1] for row in expected]
 
 
+@pytest.mark.parametrize("name", bandits.NAMES)
+def test_a_member_that_loads_a_state_saved_between_select_and_update_goes_on_alike(name):
+    """Between a batch's select and update, a member loads the state it had just then (its
+    arrays replaced, its pending selection restored): the batch's update and later rounds
+    are those of the uninterrupted runs."""
+    alone = play_alone(runs_of([name]), range(40))
+    batch = bandits.Batch(runs_of([name]))
+    chosen = play_batch(batch, range(20))
+    given = [problem(b, 20, i) for i, b in enumerate(batch.members)]
+    contexts = [x for x, _ in given]
+    w = batch.select(contexts)
+    member = batch.members[1]
+    member.load_state_dict(json.loads(json.dumps(member.state_dict())))
+    batch.update(w, [reward_of(w[i], noise) for i, (_, noise) in enumerate(given)], contexts)
+    assert [*chosen, w.tolist(), *play_batch(batch, range(21, 40))] == alone
+
+
 def test_a_bandit_in_a_batch_may_still_be_played_by_itself():
     alone, together = runs_of(["ucb", "linucb"]), runs_of(["ucb", "linucb"])
     batch = bandits.Batch(together)

@@ -272,6 +272,8 @@ def test_from_state_dict_names_a_wrong_value(key, value, message):
             "state 'points' has shape (1, 1), its parameters give ('n',)",
         ),
         ("hoo", "left", [99] * 9, "of 'hoo' does not load: index 99 is out of bounds"),
+        ("hoo", "left", [-1.0] * 9, "of 'hoo' does not load: state 'left' must hold whole"),
+        ("hoo", "depth", [0, 1, 1, 2, 2, 2.5, 2, 3, 3], "state 'depth' must hold whole numbers"),
     ],
 )
 def test_from_state_dict_names_an_algorithm_state_that_does_not_fit(name, entry, value, message):

@@ -20,7 +20,7 @@ from rerun.chunk import RrdReader
 
 from lab.commands.report import ReportSettings, find_recordings, main
 from lab.record.reader import read_run
-from lab.record.sinks import compact
+from lab.record.sinks import SCRATCH_PREFIX, STALE_SECONDS, compact
 from lab.record.writer import RunRecording
 
 SKILLS = ["purple_circle", "beige_square"]
@@ -345,40 +345,71 @@ def test_a_file_cut_mid_message_is_read_up_to_the_cut(tmp_path):
     np.testing.assert_array_equal(run.reward, rewards[: run.done])
 
 
-def test_recordings_compacted_together_each_keep_what_they_held_in_fewer_chunks(tmp_path):
-    """One `rrd optimize` for many finished files: each is rewritten in place, in fewer chunks,
-    with the same run in it, and no scratch folder is left beside them."""
-    paths = [tmp_path / f"ucb-a1-seed{seed}.rrd" for seed in SEEDS]
-    for seed, path in zip(SEEDS, paths, strict=True):
+def uncompacted(paths: list[Path]) -> list[tuple[int, object]]:
+    """Finished recordings of a run each at `paths`, not yet compacted: their chunks as written
+    and the run each holds."""
+    for seed, path in enumerate(paths):
         recording = RunRecording(path, config("ucb-a1", seed))
         for t, reward in enumerate(np.linspace(-1.0, 1.0, 20) + seed):
             recording.at(t)
             recording.iteration(np.array([0.5, 0.5]), reward, reward, 0.0, np.array([0.5] * 2))
             recording.flush()  # chunks per flush, as a long run's file holds
         recording.close(compacted=False)
-    stored = lambda path: len(list(RrdReader(path).stream()))  # noqa: E731 (chunks as written)
-    written = [(stored(p), read_run(p)) for p in paths]
-    compact(*paths)
-    assert sorted(tmp_path.iterdir()) == sorted(paths)
+    return [(stored_chunks(p), read_run(p)) for p in paths]
+
+
+def stored_chunks(path: Path) -> int:
+    return len(list(RrdReader(path).stream()))  # as written: `read_chunks` would merge them
+
+
+def assert_compacted(paths: list[Path], written: list[tuple[int, object]]) -> None:
     for path, (chunks, run) in zip(paths, written, strict=True):
         again = read_run(path)
-        assert stored(path) < chunks
+        assert stored_chunks(path) < chunks, path
         assert again.config == run.config and again.done == run.done == 20
         np.testing.assert_array_equal(again.reward, run.reward)
 
 
+def test_recordings_compacted_together_each_keep_what_they_held_in_fewer_chunks(tmp_path):
+    """One `rrd optimize` for a folder's files, whatever their names: each is rewritten in
+    place, in fewer chunks, with the same run in it; no scratch folder is left beside them."""
+    paths = [tmp_path / name for name in ("a.rrd", "b.rrd", "run.out", "LOUD.RRD")]
+    written = uncompacted(paths)
+    compact(*paths, paths[0])  # a path given twice is compacted once
+    assert sorted(tmp_path.iterdir()) == sorted(paths)
+    assert_compacted(paths, written)
+
+
+def test_a_file_rerun_cannot_read_leaves_the_others_compacted_and_is_named(tmp_path, capsys):
+    """A folder's one process fails on a file of random bytes: the files then go one at a
+    time, each good one compacted, the bad one as it was and named in a warning."""
+    paths = [tmp_path / f"run{k}.rrd" for k in range(3)]
+    written = uncompacted(paths)
+    bad = tmp_path / "bad.rrd"
+    noise = np.random.default_rng(0).bytes(4096)
+    bad.write_bytes(noise)
+    compact(paths[0], bad, *paths[1:])
+    assert_compacted(paths, written)
+    assert bad.read_bytes() == noise
+    said = capsys.readouterr().err.strip().splitlines()
+    assert len(said) == 1 and said[0].startswith(f"warning: {bad} was not compacted: ")
+
+
 def test_a_compaction_cut_short_by_a_kill_adds_no_recording_to_a_report(tmp_path):
     """A kill during `compact` leaves its scratch folder of links: a report of the directory
-    reads each run once."""
-    path = tmp_path / "ucb-a1-seed0.rrd"
-    recording = RunRecording(path, config("ucb-a1", 0))
-    recording.at(0)
-    recording.iteration(np.array([0.5, 0.5]), 0.1, 0.1, 0.0, np.array([0.5, 0.5]))
-    recording.close()
-    left = tmp_path / ".compact-x1y2" / "given"
-    left.mkdir(parents=True)
-    os.link(path, left / path.name)
-    assert find_recordings((str(tmp_path),)) == [path]
+    reads each run once, and the next compaction there removes it once it is stale."""
+    paths = [tmp_path / "a.rrd", tmp_path / "b.rrd"]
+    written = uncompacted(paths)
+    stale, fresh = (tmp_path / f"{SCRATCH_PREFIX}{name}" for name in ("old", "new"))
+    for scratch in (stale, fresh):
+        (scratch / "given").mkdir(parents=True)
+        os.link(paths[0], scratch / "given" / "0.rrd")
+    assert find_recordings((str(tmp_path),)) == paths
+    hours_ago = time.time() - STALE_SECONDS - 60
+    os.utime(stale, (hours_ago, hours_ago))
+    compact(*paths)
+    assert_compacted(paths, written)
+    assert not stale.exists() and fresh.is_dir()
 
 
 def test_runs_that_are_not_replicates_are_not_averaged_and_differences_are_named(tmp_path):

@@ -40,7 +40,8 @@ class ReplaySettings:
     """Settings of `lab replay`."""
 
     paths: tuple[str, ...] = field(default=(), metadata={"positional": True})
-    """the recordings (.rrd) to open, or directories (every *.rrd below them)"""
+    """the recordings (.rrd) to open, or directories (every *.rrd below them, hidden folders
+    skipped)"""
     port: int = 9090
     """port of the web viewer's page, on 127.0.0.1"""
     grpc_port: int = 9876
@@ -58,7 +59,8 @@ class ReplaySettings:
 
 
 def recordings_of(paths: tuple[str, ...]) -> list[Path]:
-    """The files named, and every *.rrd below the directories named, in order."""
+    """The files named, and every *.rrd below the directories named (not in hidden folders), in
+    order."""
     return [
         found
         for path in paths

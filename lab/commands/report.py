@@ -26,7 +26,8 @@ class ReportSettings:
     """Settings of `lab report`."""
 
     paths: tuple[str, ...] = field(default=("recordings",), metadata={"positional": True})
-    """recordings to report: .rrd files, or directories (every *.rrd below them)"""
+    """recordings to report: .rrd files, or directories (every *.rrd below them, hidden folders
+    skipped)"""
     out: str = "report"
     """directory the figures and report.md are written to"""
     force: bool = False

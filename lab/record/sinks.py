@@ -6,16 +6,18 @@ killed process loses at most that. A flush waits at most VIEWER_WAIT_SECONDS for
 went away (`flush`), and the file is whole all the same. A finished file is compacted
 (`compact`: Rerun's `rrd optimize` merges the many small chunks of a long run into few large
 ones, a quarter smaller or more, and writes a footer; the runs a sweep closes together go through
-one `rrd optimize`, a third of the time of one each).
+one `rrd optimize`, a third of the time of one each, and one at a time where that fails).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import uuid
 from pathlib import Path
 
@@ -57,34 +59,70 @@ def flush(stream: rr.RecordingStream, viewer: str | None) -> str | None:
     return None
 
 
+SCRATCH_PREFIX = ".compact-"
+"""The scratch folder of a compaction, beside its files (hidden: reports and replays skip it)."""
+STALE_SECONDS = 3600.0
+"""A scratch folder this old was left by a compaction a kill cut short: the next removes it."""
+
+
 def compact(*paths: Path) -> None:
-    """Rewrite the finished recordings `paths` in few large chunks (Rerun's `rrd optimize`, one
-    process for all of a folder's: its directory mode, over links to them in a scratch folder
-    beside them). Each output replaces its file only once whole, so a kill meanwhile leaves
-    every file whole; a file Rerun cannot compact stays as it was, and a warning says why."""
+    """Rewrite the finished recordings `paths` in few large chunks (Rerun's `rrd optimize`).
+
+    A folder's files go through one process (its directory mode, over hard links to them in a
+    scratch folder beside them); where that cannot be done for all of them (no hard links, a
+    file Rerun cannot read), through one process each. Each output replaces its file only once
+    whole, so a kill meanwhile leaves every file whole; a file Rerun cannot compact stays as it
+    was, and a warning says why.
+    """
     folders: dict[Path, list[Path]] = {}
-    for path in paths:
+    for path in dict.fromkeys(paths):
         folders.setdefault(path.parent, []).append(path)
     for folder, files in folders.items():
-        with tempfile.TemporaryDirectory(dir=folder, prefix=".compact-") as scratch:
+        _remove_stale_scratch(folder)
+        if len(files) == 1 or not _compact_together(folder, files):
+            for path in files:
+                _compact_one(path)
+
+
+def _compact_together(folder: Path, files: list[Path]) -> bool:
+    """All `files` (of `folder`) through one `rrd optimize`; False where that failed for any,
+    the files then as they were, or some of them compacted."""
+    try:
+        with tempfile.TemporaryDirectory(dir=folder, prefix=SCRATCH_PREFIX) as scratch:
             given, done = Path(scratch, "given"), Path(scratch, "done")
             given.mkdir()
-            for path in files:
-                _link(path, given / path.name)
+            names = [f"{k}.rrd" for k in range(len(files))]  # its directory mode reads *.rrd
+            for path, name in zip(files, names, strict=True):
+                os.link(path, given / name)
             argv = [str(rerun_binary()), "rrd", "optimize", str(given), "-o", str(done)]
             ran = subprocess.run(argv, capture_output=True, text=True)
-            said = ran.stderr.strip().splitlines()[-1:] or [f"exit code {ran.returncode}"]
-            for path in files:
-                out = done / path.name
-                if ran.returncode == 0 and out.is_file():
-                    os.replace(out, path)
-                else:
-                    print(f"warning: {path} was not compacted: {said[0]}", file=sys.stderr)
-
-
-def _link(path: Path, to: Path) -> None:
-    """`to` names the file `path` too (a hard link; a copy where the file system has none)."""
-    try:
-        os.link(path, to)
+            outputs = [done / name for name in names]
+            if ran.returncode != 0 or not all(out.is_file() for out in outputs):
+                return False
+            for out, path in zip(outputs, files, strict=True):
+                os.replace(out, path)
     except OSError:
-        shutil.copyfile(path, to)
+        return False
+    return True
+
+
+def _compact_one(path: Path) -> None:
+    """`path` through an `rrd optimize` of its own, into a file beside it that replaces it."""
+    beside = path.with_name(path.name + ".compact")
+    argv = [str(rerun_binary()), "rrd", "optimize", str(path), "-o", str(beside)]
+    done = subprocess.run(argv, capture_output=True, text=True)
+    if done.returncode == 0 and beside.is_file():
+        os.replace(beside, path)
+        return
+    beside.unlink(missing_ok=True)
+    said = done.stderr.strip().splitlines()[-1:] or [f"exit code {done.returncode}"]
+    print(f"warning: {path} was not compacted: {said[0]}", file=sys.stderr)
+
+
+def _remove_stale_scratch(folder: Path) -> None:
+    """Remove the scratch folders in `folder` older than STALE_SECONDS (a kill left them)."""
+    now = time.time()
+    for scratch in folder.glob(f"{SCRATCH_PREFIX}*"):
+        with contextlib.suppress(OSError):
+            if scratch.is_dir() and now - scratch.stat().st_mtime > STALE_SECONDS:
+                shutil.rmtree(scratch, ignore_errors=True)
