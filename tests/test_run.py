@@ -139,6 +139,8 @@ def test_a_recording_holds_the_design_entity_paths(tmp_path):
     )
     assert 0 <= config["oracle"]["best_weight"] <= 1 and len(config["oracle"]["mu"]) == 101
     np.testing.assert_allclose(scalars(ucb, "/bandit/reward"), runs.rewards[0])
+    means = [np.mean(runs.rewards[0][: t + 1]) for t in range(6)]  # bit for bit: np.mean's sums
+    np.testing.assert_array_equal(scalars(ucb, "/bandit/mean_reward"), means)
     np.testing.assert_allclose(scalars(ucb, "/bandit/regret")[-1], runs.regret[0])
     weights = scalars(ucb, "/bandit/weight/purple_circle") + scalars(
         ucb, "/bandit/weight/beige_square"
@@ -287,6 +289,41 @@ def test_each_skills_series_has_its_objects_colour(tmp_path):
     assert colours["/bandit/weight/purple_circle"] == purple
     assert colours["/bandit/weight/beige_square"] == beige
     assert colours["/bandit/estimate/purple_circle"] == purple
+
+
+def markers(path) -> dict[int, tuple]:
+    """The estimate markers on the mu(w) curve: iteration -> (position, label, radius, colour)."""
+    found = {}
+    for chunk in RrdReader(str(path)).stream().filter(content="/oracle/curve/estimate"):
+        batch = chunk.to_record_batch()
+        for row in batch.to_pylist():
+            found[row["iteration"]] = tuple(
+                row[f"Points2D:{name}"][0] for name in ("positions", "labels", "radii", "colors")
+            )
+    return found
+
+
+def test_a_batched_recording_holds_the_estimate_markers_a_live_one_draws(tmp_path):
+    """Held until a flush and sent as columns (a sweep's recordings), the bandit's estimates
+    on the mu(w) curve are the markers a live run logs one by one, at the same iterations."""
+    drawn = {}
+    for batched in (False, True):
+        runs = Runs(
+            SPECS[:2],
+            ORACLE,
+            TRUTH,
+            max_steps=200,
+            record_to=lambda spec, b=batched: tmp_path / f"{spec.bandit}-{b}.rrd",
+            batched=batched,
+        )
+        for t in range(30):
+            runs.step_all()
+            if batched and t == 14:
+                runs.flush()  # a checkpoint's flush: the markers held so far go out
+        runs.close()
+        drawn[batched] = [markers(tmp_path / f"{spec.bandit}-{batched}.rrd") for spec in SPECS[:2]]
+    assert drawn[True] == drawn[False]
+    assert all(len({label for _, label, _, _ in m.values()}) > 1 for m in drawn[True])
 
 
 def test_runs_of_one_name_get_recording_ids_of_their_own(tmp_path):

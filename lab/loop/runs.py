@@ -95,6 +95,9 @@ class Runs:
         before the first): agent, then objects"""
         self.t = 0
         self.rewards: list[list[float]] = [[] for _ in specs]
+        self._returns = np.zeros((len(specs), 0))
+        """`rewards` as an array [runs, room for t or more], whose row means are those of the
+        lists bit for bit (`np.mean` sums a row as it sums the list), without a list's copy"""
         self.regret = np.zeros(len(specs))
         """each run's cumulative regret; `regrets` holds it after every iteration"""
         self.regrets: list[list[float]] = [[] for _ in specs]
@@ -181,6 +184,8 @@ class Runs:
         values = np.stack([p.values(x) for p, x in zip(self.preferences, contexts, strict=True)])
         costs = np.array([p.step_cost for p in self.preferences])
         returns = episode_returns(values, collected, steps, costs)
+        self._keep(returns)
+        means = np.mean(self._returns[:, : self.t + 1], axis=1)
         self.truth.prepare(weights.T)
         self.weight_sums += weights
         self.batch.update(weights.T, np.asarray(returns, dtype=float), contexts)
@@ -197,9 +202,17 @@ class Runs:
             self.rewards[i].append(float(returns[i]))
             self.regrets[i].append(float(self.regret[i]))
             if self.recordings[i]:
-                self._log_iteration(i, w, x)
+                self._log_iteration(i, w, x, float(means[i]))
         self.source.forget()
         self.t += 1
+
+    def _keep(self, returns: np.ndarray) -> None:
+        """This iteration's returns into `_returns`, its room doubled when full."""
+        if self.t == self._returns.shape[1]:
+            grown = np.zeros((len(self.specs), max(64, 2 * self.t)))
+            grown[:, : self.t] = self._returns[:, : self.t]
+            self._returns = grown
+        self._returns[:, self.t] = returns
 
     def _play(self, weights: np.ndarray, recorded: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Every game's episode: the object collected (-1: none) and its steps. A greedy game
@@ -263,13 +276,12 @@ class Runs:
             named = {name: maps[k, j].max(axis=-1) for k, name in enumerate(self.source.names)}
             self.recordings[i].value_maps({**named, "composed": composed[j].max(axis=-1)})
 
-    def _log_iteration(self, i: int, w: np.ndarray, x: np.ndarray | None) -> None:
+    def _log_iteration(self, i: int, w: np.ndarray, x: np.ndarray | None, mean: float) -> None:
         recording, bandit = self.recordings[i], self.bandits[i]
-        rewards = self.rewards[i]
         estimate = bandit.best_weight(x)
         mean_weight = self.weight_sums[:, i] / (self.t + 1)
         recording.iteration(
-            w, rewards[-1], float(np.mean(rewards)), float(self.regret[i]), estimate, mean_weight
+            w, self.rewards[i][-1], mean, float(self.regret[i]), estimate, mean_weight
         )
         if not self.batched:  # batched: the arm counts at each flush
             self._log_arms(i)
@@ -340,6 +352,7 @@ class Runs:
                 self.recordings[i].at(self.t - 1)
         self.env.set_rng_states([run["env_rng"] for run in runs])
         self.rewards = [list(run["rewards"]) for run in runs]
+        self._returns = np.array(self.rewards, dtype=np.float64).reshape(len(runs), self.t)
         self.weight_sums = np.array([run["weight_sums"] for run in runs], dtype=np.float64).T
         self.regrets = [list(run["regrets"]) for run in runs]
         self.regret = np.array([r[-1] if r else 0.0 for r in self.regrets], dtype=np.float64)

@@ -94,6 +94,8 @@ small, then ever more rarely, so that a long run's file does not grow with the s
 length (one node an iteration, the whole tree each time)."""
 CURVE_SIZE = 10.0
 """The mu(w) view's square: w in [0, 1] and mu's range each stretched to this size."""
+ESTIMATE_RADIUS = 0.2
+"""The radius of the bandit's estimate of w* drawn on the mu(w) curve."""
 
 
 WALLS = np.zeros((SIZE, SIZE, 4), dtype=np.uint8)
@@ -108,8 +110,9 @@ class RunRecording:
 
     With `keep_before=t`, an existing file at `path` is rewritten with what it recorded before
     iteration t (a resumed run), instead of being started afresh. `batched` holds what is logged
-    in memory until `flush()` (a sweep flushes at its checkpoints), and sends each scalar series
-    as one column then; otherwise what is logged reaches the file within FLUSH_SECONDS.
+    in memory until `flush()` (a sweep flushes at its checkpoints), and sends each scalar series,
+    and the estimate's markers on the mu(w) curve, as one column then; otherwise what is logged
+    reaches the file within FLUSH_SECONDS.
     `stream_to`, a gRPC URL, streams the recording to a viewer as well (`lab.record.live`).
     """
 
@@ -188,6 +191,7 @@ class RunRecording:
         self.batched = batched
         self._iteration = 0
         self._series: dict[str, tuple[list[int], list[float]]] = {}
+        self._estimates: list[tuple[int, float]] = []  # batched: (iteration, estimate) held
 
     def at(self, iteration: int) -> None:
         self._iteration = iteration
@@ -254,16 +258,26 @@ class RunRecording:
         self._scalar("/bandit/mean_reward", mean_reward)
         self._scalar("/bandit/regret", regret)
         if self.best_weights and len(self.skills) == 2:  # a context-free curve
-            w, mu = self._curve
             at = float(estimate[0])
             if at == self._estimate_drawn:
                 return
             self._estimate_drawn = at
-            point = self._on_curve(at, float(np.interp(at, w, mu)))
-            label = f"estimate {at:.2f}"
-            colour = skill_colours(self.skills)[self.skills[0]]
-            marker = rr.Points2D(point, labels=label, radii=0.2, colors=colour)
-            self.stream.log("/oracle/curve/estimate", marker)
+            if self.batched:
+                self._estimates.append((self._iteration, at))
+            else:
+                points, labels, colour = self._estimate_marker(np.array([at]))
+                marker = rr.Points2D(points, labels=labels, radii=ESTIMATE_RADIUS, colors=colour)
+                self.stream.log("/oracle/curve/estimate", marker)
+
+    def _estimate_marker(
+        self, at: np.ndarray
+    ) -> tuple[np.ndarray, list[str], tuple[int, int, int]]:
+        """Where the bandit's estimates `at` of w* lie on the mu(w) curve, their labels, and
+        their colour (the first skill's)."""
+        w, mu = self._curve
+        points = self._on_curve(at, np.interp(at, w, mu))
+        colour = skill_colours(self.skills)[self.skills[0]]
+        return points, [f"estimate {a:.2f}" for a in at], colour
 
     def _best_weight_lines(self) -> None:
         for name, w in self.best_weights.items():
@@ -390,6 +404,21 @@ class RunRecording:
                 columns=rr.Scalars.columns(scalars=values),
             )
         self._series.clear()
+        if self._estimates:  # one marker an iteration, as the unbatched log gives them
+            iterations, at = zip(*self._estimates, strict=True)
+            points, labels, colour = self._estimate_marker(np.array(at))
+            markers = rr.Points2D.columns(
+                positions=points,
+                labels=labels,
+                radii=np.full(len(at), ESTIMATE_RADIUS),
+                colors=np.tile(colour, (len(at), 1)),
+            )
+            self.stream.send_columns(
+                "/oracle/curve/estimate",
+                indexes=[rr.TimeColumn("iteration", sequence=iterations)],
+                columns=markers,
+            )
+            self._estimates.clear()
         self._flush_stream()
 
     def close(self, compacted: bool = True) -> None:
