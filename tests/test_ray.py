@@ -175,6 +175,28 @@ def test_a_listener_that_is_not_a_ray_gcs_is_one_line_from_the_command(tmp_path)
     assert took < 20, f"{took:.1f} s"  # the command's start-up (torch) included
 
 
+def test_the_check_of_a_silent_listener_leaves_nothing_to_say_later(tmp_path):
+    """Ray's client goes on asking a listener that never answers, and writes so to stderr 5 s
+    after it began: a process that takes its time to exit after the refusal (a loaded machine)
+    must not print it after the one line."""
+    with socket.create_server(("127.0.0.1", 0)) as mute:
+        address = f"127.0.0.1:{mute.getsockname()[1]}"
+        code = (
+            "import sys, time\n"
+            "from lab.loop.ray_executor import check_address\n"
+            "try:\n"
+            f"    check_address({address!r})\n"
+            "except ValueError as error:\n"
+            "    print(error, file=sys.stderr)\n"
+            "time.sleep(4)  # past the 5 s since the question began\n"
+        )
+        done = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60
+        )
+    assert done.returncode == 0 and done.stderr.count("\n") == 1, done.stderr
+    assert "what answers there is not a Ray GCS (no answer)" in done.stderr
+
+
 def test_a_good_address_joins_the_cluster_there_and_its_end_leaves_nothing():
     def worker() -> int:
         return os.getpid()

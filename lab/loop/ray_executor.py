@@ -159,7 +159,6 @@ def check_address(address: str) -> None:
     # Something listens; is it a GCS? Ray's own client asks, as `ray.init` would next (which
     # would retry for minutes), after the same check that this driver has a token if it needs
     # one (Ray 2.61's default: RAY_AUTH_MODE=token, the token in ~/.ray/auth_token).
-    import ray._raylet
     import ray.exceptions
 
     refused = getattr(ray.exceptions, "AuthenticationError", ())
@@ -174,12 +173,49 @@ def check_address(address: str) -> None:
             ensure_token_if_auth_enabled(None, create_token_if_missing=False)
         except refused as error:
             raise ValueError(f"{where}: {first_line(error)}") from None
-    client = within(PROBE_S, ray._raylet.GcsClient, address=address)
-    if isinstance(client, refused):
-        raise ValueError(f"{where}: the Ray GCS there refused this driver: {first_line(client)}")
-    if client is None or isinstance(client, Exception):
-        why = "no answer" if client is None else first_line(client)
+    error, why = ask_gcs(address)
+    if error == "AuthenticationError":
+        raise ValueError(f"{where}: the Ray GCS there refused this driver: {why}")
+    if error:
         raise ValueError(f"{where}: what answers there is not a Ray GCS ({why}); {EXPECTED}")
+
+
+GCS_QUESTION = """\
+import sys
+import ray._raylet
+print(flush=True)
+try:
+    ray._raylet.GcsClient(address=sys.argv[1])
+except Exception as error:
+    lines = str(error).strip().splitlines() or [type(error).__name__]
+    print(type(error).__name__, lines[0], sep="\\t", flush=True)
+"""
+"""A child's question to the GCS at argv[1]: a line once Ray is imported, then nothing if the
+GCS answered, else the error's class and first line."""
+
+
+def ask_gcs(address: str) -> tuple[str, str]:
+    """Ask the GCS at `address` from a child process: ("", "") if it answered within PROBE_S,
+    else the error's class and why (("timeout", "no answer") if it said nothing). Ray's client
+    never gives up on a listener that does not answer, and says so on stderr after 5 s: in a
+    child killed with it, nothing of it reaches this process's stderr or outlives the check."""
+    child = subprocess.Popen(
+        [sys.executable, "-c", GCS_QUESTION, address],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        child.stdout.readline()  # Ray is imported: the question starts
+        said, _ = child.communicate(timeout=PROBE_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.communicate()
+        return "timeout", "no answer"
+    error, _, why = said.strip().partition("\t")
+    if not error and child.returncode:
+        return "exit", f"the question to it ended with exit code {child.returncode}"
+    return error, why
 
 
 def first_line(error: BaseException) -> str:
