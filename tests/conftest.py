@@ -7,6 +7,15 @@ import subprocess
 import pytest
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The modules that hold a test marked slow run first, each module's tests together and in
+    their order: on several workers (.ci/run's `pytest -n 2`) the long tests then start early,
+    dealt out to both, and the short ones fill in around them, where in file order one worker
+    ended alone on the last long ones."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def children_hear_ctrl_c():
     """Let the Ctrl-C (SIGINT) tests reach their child processes.

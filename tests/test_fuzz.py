@@ -148,6 +148,7 @@ def recordings(tmp_path_factory) -> Path:
     return tmp
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["run", "sweep", "train", "report", "demo", "replay", "gui"])
 def test_the_command_line_succeeds_or_says_one_line(command, tmp_path, recordings):
     rng = random.Random(f"fuzz-{command}")

@@ -622,6 +622,7 @@ def test_the_issues_sequence_keeps_the_server_and_the_context_panel_right(walk):
     assert "Refused" not in session.messages.get("skills", "")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("walk", SEEDS, indirect=True, ids=lambda seed: f"seed{seed}")
 def test_a_random_walk_over_the_page_never_kills_the_server_nor_leaves_a_panel_wrong(walk):
     walked(walk, [walk.act] * ACTIONS)

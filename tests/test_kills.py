@@ -18,11 +18,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from lab.cli import main
 from lab.loop.sweep import saved_runs
 from lab.record.reader import read_chunks, read_run
 from lab.record.writer import RunRecording
+
+pytestmark = pytest.mark.slow
 
 KILLS = 20
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}

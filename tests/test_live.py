@@ -64,6 +64,7 @@ def test_a_run_streams_to_a_grpc_server_what_it_writes_to_its_file(rerun_env, la
     assert {"/env/frame", "/q/composed", "/bandit/hoo/tree"} <= entities(written)
 
 
+@pytest.mark.slow
 def test_a_viewer_that_goes_away_leaves_the_run_and_its_file_whole(rerun_env, lab, tmp_path):
     (port,), written = free_ports(1), tmp_path / "run.rrd"
     server = receiver(rerun_env, port, tmp_path / "received.rrd")

@@ -237,6 +237,7 @@ def test_run_mistakes_print_one_line_and_exit_2(args, message, tmp_path):
     assert result.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_a_second_writer_of_a_recording_is_refused_and_an_existing_one_kept(tmp_path):
     first = run_in_subprocess(tmp_path, "--iterations", "100000")
     wait_for_rows(tmp_path / "run.rrd", "/bandit/reward", 2)

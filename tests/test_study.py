@@ -106,6 +106,7 @@ def lab(*args, cwd=None):
     )
 
 
+@pytest.mark.slow
 def test_lab_study_writes_figures_tables_and_a_recording(tmp_path):
     out = tmp_path / "study"
     args = ["study", "--taus", "0.05", "0.3", "--dvs", "0", "0.5", "--layouts", "60"]

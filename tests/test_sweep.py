@@ -110,6 +110,7 @@ def checkpointed(out):
     return {name: t for name, (t, _) in saved_runs(out / "checkpoints").items()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("stop", "start_with", "resume_with"), RESUMES)
 def test_a_stopped_sweep_resumes_to_the_same_results(
     small, tmp_path, stop, start_with, resume_with

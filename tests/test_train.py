@@ -170,6 +170,7 @@ def test_training_that_would_make_no_update_is_refused():
     skills.TrainSettings(steps=100, envs=10, learning_starts=0, updates_per_step=0.1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_a_short_training_learns_to_collect_better_than_random():
     """About 30 s of soft DQN on "collect any object" beats a random policy clearly.
 

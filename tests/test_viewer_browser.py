@@ -212,6 +212,7 @@ def series(pixels: np.ndarray) -> int:
     return int(drawn.sum())
 
 
+@pytest.mark.slow
 def test_the_web_viewer_shows_a_runs_game_frame_and_its_weight_series(
     open_viewer: Callable[[Path], Viewer], rerun_env: dict[str, str], tmp_path: Path
 ) -> None:
@@ -221,6 +222,7 @@ def test_the_web_viewer_shows_a_runs_game_frame_and_its_weight_series(
     assert series(pixels) >= MIN_SERIES, f"no purple_circle series shown: see {viewer.screenshot}"
 
 
+@pytest.mark.slow
 def test_a_recording_without_frames_shows_its_series_and_no_game_frame(
     open_viewer: Callable[[Path], Viewer], rerun_env: dict[str, str], tmp_path: Path
 ) -> None:
