@@ -7,17 +7,6 @@ import subprocess
 import pytest
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The modules that hold a test marked slow run first, each module's tests together and in
-    their order: on two workers (.ci/run's `pytest -n 2 --dist loadgroup`) the long tests then
-    start early and the short ones fill in around them, where in file order one worker ended
-    alone on the last long ones. The modules that drive chromium are one group
-    (`xdist_group("browser")`), run by one worker: two software-rendered pages at once on two
-    cores made a viewer's screenshot wait past its 30 s."""
-    slow = {item.path for item in items if item.get_closest_marker("slow")}
-    items.sort(key=lambda item: item.path not in slow)
-
-
 @pytest.fixture(scope="session", autouse=True)
 def children_hear_ctrl_c():
     """Let the Ctrl-C (SIGINT) tests reach their child processes.

@@ -36,8 +36,6 @@ from lab.loop.sources import load_source
 from lab.loop.specs import RunSpec
 from lab.loop.truth import Truth
 
-pytestmark = pytest.mark.xdist_group("browser")  # one chromium at a time: tests/conftest.py
-
 SCREENSHOTS = Path(__file__).parent / "screenshots"
 CHROMIUM_FLAGS = [
     "--headless",

@@ -26,8 +26,6 @@ from lab.gui.page import LAYOUTS_A_SECOND, Page
 from lab.gui.pictures import WALL_HEIGHT, Board
 from lab.gui.session import Session
 
-pytestmark = pytest.mark.xdist_group("browser")  # one chromium at a time: tests/conftest.py
-
 SCREENSHOTS = Path(__file__).parent / "screenshots"
 TIMEOUT_S = 20.0
 # agent, purple_circle, purple_square, beige_circle, beige_square, blue_circle, blue_square: the

@@ -33,8 +33,6 @@ from lab.gui.guard import Guard, cookie_name, split_host
 from lab.gui.server import LiveGui
 from lab.gui.session import Session
 
-pytestmark = pytest.mark.xdist_group("browser")  # one chromium at a time: tests/conftest.py
-
 __all__ = ["browser"]  # the browser fixture, shared with test_gui
 
 SUBPROTOCOL = Subprotocol(f"viser-v{viser.__version__}")

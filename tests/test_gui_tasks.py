@@ -37,8 +37,6 @@ from lab.loop.preferences import Preference
 from lab.loop.sources import load_source
 from lab.loop.truth import Truth
 
-pytestmark = pytest.mark.xdist_group("browser")  # one chromium at a time: tests/conftest.py
-
 __all__ = ["browser"]  # the browser fixture, shared with test_gui
 
 THREE = ("purple_circle", "beige_square", "blue_circle")

@@ -60,8 +60,6 @@ from lab.gui.session import Session
 from lab.gui.watch_panel import AT_END
 from lab.loop.preferences import Preference
 
-pytestmark = pytest.mark.xdist_group("browser")  # one chromium at a time: tests/conftest.py
-
 __all__ = ["browser"]  # the browser fixture, shared with test_gui
 
 SEEDS = (17, 2026, 4)

@@ -35,8 +35,6 @@ from servers import chromium, free_ports
 from lab.env.game import GROUND
 from lab.record.palette import skill_colours
 
-pytestmark = pytest.mark.xdist_group("browser")  # one chromium at a time: tests/conftest.py
-
 ROOT = Path(__file__).resolve().parents[1]
 SCREENSHOTS = Path(__file__).parent / "screenshots"
 CHROMIUM_FLAGS = [
